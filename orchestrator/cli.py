@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .errors import ScenarioError
 
-DEFAULT_SCENARIO = "default"
+DEFAULT_SCENARIO = "nominal"
 
 
 def _fmu_dir_arg(p: argparse.ArgumentParser) -> None:
@@ -49,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
                                    "DIR/summary.json.")
     p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
                    help="scenario file, or the name of a built-in scenario "
-                        "(default: 'default'; see scenarios/)")
+                        "(default: 'nominal'; see scenarios/)")
     p.add_argument("--out", type=Path, default=None,
                    help="run directory (default: the scenario's logging.output or "
                         "results/<scenario>)")

@@ -1,10 +1,10 @@
-# Built-in default scenario: the 6-DoF AP2-class aircraft on the particle
-# tether, facing upwind at its trim attitude, with fixed surfaces and the
-# winch under PI tether-force control, in sheared, moderately turbulent wind.
-# The controller is interim (fixed surfaces): the pumping-cycle controller
-# replaces it.
+# Built-in default scenario: all five components for 20 s, the first seconds of
+# nominal.yaml (same initial state at the re-entry waypoint, same controller and
+# wind) with the threshold monitor watching (margin 5: it never asks for the
+# avoidance manoeuvre here). The platform tests and the SSP export use it;
+# `kiteguard run` without a name runs nominal.yaml.
 name: default
-description: tethered AP2 with fixed surfaces under winch force control in moderate turbulence
+description: the start of the nominal pumping cycle with all five components
 stop_time: 20.0
 step_size: 0.01
 noise:
@@ -16,14 +16,15 @@ components:
     parameters: {intensity: 2}
   aircraft:
     fmu: builtin:aircraft
-    parameters: {position0_O_x: 100.0, position0_O_z: -150.0, yaw0: 3.141592653589793,
-                 pitch0: 0.12}
+    parameters: {position0_O_x: 61.021, position0_O_y: -185.511, position0_O_z: -227.733,
+                 velocity0_O_x: -14.489, velocity0_O_y: 0.0, velocity0_O_z: -3.882,
+                 yaw0: 3.141592653589793, pitch0: 0.1925}
   tether_winch:
     fmu: builtin:tether_winch
-    parameters: {length0: 180.27756377319946}
+    parameters: {length0: 300.0}
   controller:
     fmu: builtin:controller
-    parameters: {delta_e_trim: -0.1, force_set_traction: 300.0, kp: 0.2, ki: 0.01}
+    parameters: {initial_mode: 4}
   monitor:
     fmu: builtin:monitor
     parameters: {margin: 5.0}

@@ -11,7 +11,6 @@ from kiteguard.fmus.aircraft.model import MASS
 from kiteguard.fmus.controller.inversion import (
     ALPHA_MAX,
     ALPHA_MIN,
-    BANK_LIMIT,
     G,
     alpha_for_lift,
     bank_and_lift,
@@ -21,21 +20,22 @@ from kiteguard.fmus.controller.inversion import (
 )
 
 RHO, AREA = 1.225, 3.0
+BANK_LIMIT = math.radians(60.0)  # rad, a bank limit for the clipping test
 FAR = np.array([1e9, 0.0, 0.0])  # tether direction irrelevant when F_set = 0
 
 
 def test_level_flight_needs_lift_equal_to_weight() -> None:
-    mu, lift = bank_and_lift(0.0, 0.0, 25.0, 0.3, 0.0, FAR, 0.0, 25.0, MASS, RHO)
+    mu, lift = bank_and_lift(0.0, 0.0, 25.0, 0.3, 0.0, FAR, 0.0, 25.0, MASS, RHO, BANK_LIMIT)
     assert mu == 0.0
     assert lift == pytest.approx(MASS * G / (0.5 * RHO * 25.0**2 * AREA))
 
 
 def test_coordinated_turn_bank_is_atan_of_v_chi_dot_over_g() -> None:
     v, chi_dot = 25.0, 0.3
-    mu, lift = bank_and_lift(chi_dot, 0.0, v, 0.0, 0.0, FAR, 0.0, v, MASS, RHO)
+    mu, lift = bank_and_lift(chi_dot, 0.0, v, 0.0, 0.0, FAR, 0.0, v, MASS, RHO, BANK_LIMIT)
     assert mu == pytest.approx(math.atan(v * chi_dot / G))
     assert lift * 0.5 * RHO * v * v * AREA == pytest.approx(MASS * G / math.cos(mu))
-    assert bank_and_lift(5.0, 0.0, v, 0.0, 0.0, FAR, 0.0, v, MASS, RHO)[0] == BANK_LIMIT
+    assert bank_and_lift(5.0, 0.0, v, 0.0, 0.0, FAR, 0.0, v, MASS, RHO, BANK_LIMIT)[0] == BANK_LIMIT
 
 
 def test_set_point_tether_force_in_k() -> None:
@@ -46,7 +46,7 @@ def test_set_point_tether_force_in_k() -> None:
     f = tether_force_set_k(np.array([100.0, 0.0, -100.0]), 0.0, 0.0, 1600.0)
     np.testing.assert_allclose(f, [-1600 / math.sqrt(2), 0.0, 1600 / math.sqrt(2)], atol=1e-9)
     _, lift_tether = bank_and_lift(0.0, 0.0, 30.0, 0.0, 0.0, np.array([100.0, 0.0, -100.0]),
-                                   1600.0, 30.0, MASS, RHO)
+                                   1600.0, 30.0, MASS, RHO, BANK_LIMIT)
     assert lift_tether * 0.5 * RHO * 30.0**2 * AREA == pytest.approx(
         MASS * G + 1600 / math.sqrt(2))
 
@@ -55,8 +55,8 @@ def test_avoidance_set_point_lowers_the_lift_and_changes_the_bank() -> None:
     """A kite crossing the wind window: F_set 1600 N -> 10 N (the avoidance manoeuvre)."""
     position = np.array([150.0, 80.0, -120.0])
     args = (0.2, 0.0, 30.0, math.radians(100.0), 0.0, position)
-    mu_high, lift_high = bank_and_lift(*args, 1600.0, 30.0, MASS, RHO)
-    mu_low, lift_low = bank_and_lift(*args, 10.0, 30.0, MASS, RHO)
+    mu_high, lift_high = bank_and_lift(*args, 1600.0, 30.0, MASS, RHO, BANK_LIMIT)
+    mu_low, lift_low = bank_and_lift(*args, 10.0, 30.0, MASS, RHO, BANK_LIMIT)
     assert lift_low < 0.3 * lift_high
     assert abs(mu_low - mu_high) > math.radians(5.0)
 

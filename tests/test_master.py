@@ -83,7 +83,7 @@ def test_too_short_theta_is_refused(fmu_dir: Path) -> None:
 def test_fmu_error_status_stops_the_run_and_keeps_the_csv(tmp_path: Path, fmu_dir: Path,
                                                           capsys) -> None:
     """A kite without lift falls to the ground: the aircraft FMU reports fmi2Error."""
-    overrides = ["components.controller.parameters.delta_e_trim=0.3", "stop_time=60"]
+    overrides = ["components.aircraft.parameters.rho=0.0", "stop_time=60"]
     code = main(["run", "default", "--out", str(tmp_path), "--fmu-dir", str(fmu_dir)]
                 + sum([["--set", o] for o in overrides], []))
     assert code == 1

@@ -12,7 +12,7 @@ from kiteguard.orchestrator.master import run_scenario
 
 
 def test_report_writes_the_figures_of_a_run(tmp_path: Path, fmu_dir: Path, capsys) -> None:
-    run_scenario("default", tmp_path, fmu_dir=fmu_dir, overrides=["stop_time=5"])
+    run_scenario("nominal", tmp_path, fmu_dir=fmu_dir, overrides=["stop_time=5"])
     assert main(["report", str(tmp_path)]) == 0
     printed = capsys.readouterr().out.split()
     names = {"flight_path.png", "tether_force.png", "winch.png", "flight_mode.png"}

@@ -23,4 +23,5 @@ BASE_UNITS: dict[str, dict[str, int]] = {
     "kg/m3": {"kg": 1, "m": -3},
     "kg.m2": {"kg": 1, "m": 2},
     "1/s": {"s": -1},
+    "1/(rad.s)": {"rad": -1, "s": -1},
 }

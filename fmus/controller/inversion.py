@@ -22,45 +22,75 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..aircraft.aero import AREA, coefficients
 
 G = 9.81  # m/s2
-BANK_LIMIT = math.radians(60.0)  # rad, |mu_set| limit of the design note
 ALPHA_MIN, ALPHA_MAX = math.radians(-6.0), math.radians(9.0)  # rad, validity of the aero fit
 
 
+@njit(cache=True)
 def rotation_ko(chi: float, gamma: float) -> np.ndarray:
     """M_KO: from O (north-east-down) to the kinematic frame K of course chi, path angle gamma."""
     cc, sc, cg, sg = math.cos(chi), math.sin(chi), math.cos(gamma), math.sin(gamma)
     return np.array([[cc * cg, sc * cg, -sg], [-sc, cc, 0.0], [cc * sg, sc * sg, cg]])
 
 
+@njit(cache=True)
 def tether_force_set_k(position_o: np.ndarray, chi: float, gamma: float,
                        force_set: float) -> np.ndarray:
     """Tether force on the aircraft in K if its tension were the set point (paper Eq. ftxyz)."""
-    p = np.asarray(position_o, dtype=float)
-    return -rotation_ko(chi, gamma) @ (p / np.linalg.norm(p)) * force_set
+    return -rotation_ko(chi, gamma) @ (position_o / np.linalg.norm(position_o)) * force_set
 
 
+@njit(cache=True)
 def bank_and_lift(nu_chi: float, nu_gamma: float, v_k: float, chi: float, gamma: float,
                   position_o: np.ndarray, force_set: float, airspeed: float, mass: float,
-                  rho: float) -> tuple[float, float]:
-    """(mu_set, C_L,set) of paper Eqs. bank_set and alpha_set; mu_set limited to +-60 deg."""
+                  rho: float, bank_limit: float) -> tuple[float, float]:
+    """(mu_set, C_L,set) of paper Eqs. bank_set and alpha_set; |mu_set| <= ``bank_limit``."""
     _, f_ty, f_tz = tether_force_set_k(position_o, chi, gamma, force_set)
     f_y = mass * nu_chi * math.cos(gamma) * v_k - f_ty
     f_z = mass * nu_gamma * v_k + math.cos(gamma) * mass * G + f_tz
-    mu = min(max(math.atan2(f_y, f_z), -BANK_LIMIT), BANK_LIMIT)
+    mu = min(max(math.atan2(f_y, f_z), -bank_limit), bank_limit)
     lift = math.hypot(f_y, f_z) / (0.5 * rho * airspeed * airspeed * AREA)
     return mu, lift
 
 
+@njit(cache=True)
+def force_within_lift(nu_chi: float, nu_gamma: float, v_k: float, chi: float, gamma: float,
+                      position_o: np.ndarray, force_set: float, airspeed: float, mass: float,
+                      rho: float, lift_max: float) -> float:
+    """Largest tension <= ``force_set`` whose inversion needs C_L <= ``lift_max``.
+
+    Lift priority for the path: when the wing cannot give the set-point tension
+    and the commanded turn together, the tension gives way (the winch then
+    sees the force drop and slows the reel-out). With the lift vector
+    f(F) = f_0 + F c (c from the tether direction in K), |f(F)| = L_max is a
+    quadratic in F; its larger root is used, or the F of least lift if none.
+    """
+    if bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, position_o, force_set, airspeed, mass,
+                     rho, math.pi)[1] <= lift_max:
+        return force_set
+    _, c_y, c_z = tether_force_set_k(position_o, chi, gamma, -1.0)  # f_y = a + F c_y ...
+    a = mass * nu_chi * math.cos(gamma) * v_k
+    b = mass * nu_gamma * v_k + math.cos(gamma) * mass * G
+    c_z = -c_z
+    limit = lift_max * 0.5 * rho * airspeed * airspeed * AREA
+    qa, qb, qc = c_y * c_y + c_z * c_z, 2.0 * (a * c_y + b * c_z), a * a + b * b - limit * limit
+    disc = qb * qb - 4.0 * qa * qc
+    force = -qb / (2.0 * qa) if disc < 0.0 else (-qb + math.sqrt(disc)) / (2.0 * qa)
+    return min(max(force, 0.0), force_set)
+
+
+@njit(cache=True)
 def lift_coefficient(alpha: float) -> float:
     """C_L of the aircraft model at ``alpha`` (zero rates, sideslip and deflections)."""
     cx, _, cz, _, _, _ = coefficients(alpha, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     return -cz * math.cos(alpha) + cx * math.sin(alpha)
 
 
+@njit(cache=True)
 def alpha_for_lift(lift: float, tolerance: float = 1e-12) -> float:
     """alpha_set = C_L^-1(lift) by bisection on [-6, 9] deg, clipped to that range.
 

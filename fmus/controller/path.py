@@ -26,8 +26,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 
+@njit(cache=True)
+def _quotient(n: float, n1: float, n2: float, d: float, d1: float, d2: float
+              ) -> tuple[float, float, float]:
+    """n / d and its first two derivatives from those of n and d."""
+    first = (n1 * d - n * d1) / (d * d)
+    second = ((n2 * d - n * d2) * d - 2.0 * d1 * (n1 * d - n * d1)) / d**3
+    return n / d, first, second
+
+
+@njit(cache=True)
 def lemniscate(s: float, a: float, b: float) -> tuple[float, float, float, float, float,
                                                        float]:
     """(lambda, phi) of the path at s and their first and second derivatives in s.
@@ -44,22 +55,19 @@ def lemniscate(s: float, a: float, b: float) -> tuple[float, float, float, float
     nl, nl1, nl2 = b * sin, b * cos, -b * sin
     nf, nf1, nf2 = 0.5 * a * math.sin(2.0 * s), a * math.cos(2.0 * s), -2.0 * a * math.sin(2.0 * s)
 
-    def quotient(n: float, n1: float, n2: float) -> tuple[float, float, float]:
-        first = (n1 * d - n * d1) / (d * d)
-        second = ((n2 * d - n * d2) * d - 2.0 * d1 * (n1 * d - n * d1)) / d**3
-        return n / d, first, second
-
-    lam, lam1, lam2 = quotient(nl, nl1, nl2)
-    phi, phi1, phi2 = quotient(nf, nf1, nf2)
+    lam, lam1, lam2 = _quotient(nl, nl1, nl2, d, d1, d2)
+    phi, phi1, phi2 = _quotient(nf, nf1, nf2, d, d1, d2)
     return lam, phi, lam1, phi1, lam2, phi2
 
 
+@njit(cache=True)
 def rotation_wp(phi_r: float) -> np.ndarray:
     """M_WP: the path frame P tilted by phi_r about -y_W (paper Eq. path_in_W)."""
     c, s = math.cos(phi_r), math.sin(phi_r)
     return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
 
 
+@njit(cache=True)
 def path_w(s: float, a: float, b: float, phi_r: float) -> tuple[np.ndarray, np.ndarray,
                                                                 np.ndarray]:
     """Target q(s), tangent dq/ds and its derivative d2q/ds2 on the unit sphere, frame W."""
@@ -78,6 +86,7 @@ def path_w(s: float, a: float, b: float, phi_r: float) -> tuple[np.ndarray, np.n
     return m @ point, m @ tangent, m @ curvature
 
 
+@njit(cache=True)
 def closest_s(direction_w: np.ndarray, s0: float, a: float, b: float, phi_r: float,
               max_iterations: int = 10, tolerance: float = math.radians(0.1)
               ) -> tuple[float, int]:
@@ -87,34 +96,36 @@ def closest_s(direction_w: np.ndarray, s0: float, a: float, b: float, phi_r: flo
     s <- s - f / f', warm-started at ``s0``, at most ``max_iterations`` steps,
     stopping when |ds| < ``tolerance``. Returns s in [0, 2 pi) and the steps used.
     """
-    p_hat = np.asarray(direction_w, dtype=float)
-    p_hat = p_hat / np.linalg.norm(p_hat)
+    p_hat = direction_w / np.linalg.norm(direction_w)
     s = s0
     for iteration in range(1, max_iterations + 1):
         _, tangent, curvature = path_w(s, a, b, phi_r)
-        slope = float(p_hat @ curvature)
+        slope = p_hat @ curvature
         if slope == 0.0:
             break
-        ds = float(p_hat @ tangent) / slope
+        ds = (p_hat @ tangent) / slope
         s -= ds
         if abs(ds) < tolerance:
             return s % (2.0 * math.pi), iteration
     return s % (2.0 * math.pi), max_iterations
 
 
+@njit(cache=True)
+def _elevation(v: np.ndarray) -> float:
+    """Signed angle between v and its projection onto the x_W y_W plane."""
+    horizontal = np.array([v[0], v[1], 0.0])
+    cosine = (horizontal @ v) / (np.linalg.norm(horizontal) * np.linalg.norm(v))
+    return math.copysign(math.acos(min(max(cosine, -1.0), 1.0)), v[2])
+
+
+@njit(cache=True)
 def elevation_gap(aircraft_w: np.ndarray, target_w: np.ndarray) -> float:
     """Delta_phi of the paper: elevation of the aircraft minus that of the target (rad).
 
     Each elevation is the angle between the vector and its projection onto the
     x_W y_W plane (arccos form of the paper, signed here by the z_W component).
     """
-    def elevation(v: np.ndarray) -> float:
-        v = np.asarray(v, dtype=float)
-        horizontal = np.array([v[0], v[1], 0.0])
-        cosine = float(horizontal @ v) / (np.linalg.norm(horizontal) * np.linalg.norm(v))
-        return math.copysign(math.acos(min(max(cosine, -1.0), 1.0)), v[2])
-
-    return elevation(aircraft_w) - elevation(target_w)
+    return _elevation(aircraft_w) - _elevation(target_w)
 
 
 class PathRotation:

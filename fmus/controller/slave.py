@@ -1,9 +1,9 @@
 """pythonfmu slave of the controller component."""
 
 from ..common.slave import RoleSlave
-from .model import FixedSurfaceController
+from .model import PumpingCycleController
 
 
 class ControllerSlave(RoleSlave):
     role = "controller"
-    model_class = FixedSurfaceController
+    model_class = PumpingCycleController
