@@ -32,6 +32,7 @@ import numpy as np
 from kiteguard.fmus.common.roles import role_variables
 
 from . import _stepper, fmu_cache
+from .cycles import cycle_summary
 from .errors import SimulationError
 from .interface import Wiring, checked
 from .scenario import NOISE_CHANNELS, NOISE_RATE, Scenario, load_scenario
@@ -194,6 +195,8 @@ class System:
         The noise is ``theta`` (shape (n, 3), 10 Hz standard-normal samples) if
         given, else drawn from ``seed``, else from the scenario's seed or theta
         file. A failed run returns ``status: error`` and the rows up to the failure.
+        The summary includes the pumping-cycle fields of :func:`cycle_summary`,
+        computed from the logged rows (up to the failure, if the run failed).
         """
         sc = self.scenario
         stop = sc.stop_time if stop_time is None else stop_time
@@ -235,6 +238,8 @@ class System:
                 bar.close()
         summary["wall_time_s"] = _time.perf_counter() - started
         times = np.arange(row) * sc.log_interval
+        summary.update(cycle_summary(times, dict(zip(self.log_columns, log[:row].T,
+                                                     strict=True)), summary["error"]))
         return RunResult(times, log[:row], list(self.log_columns), summary)
 
     def _initialize(self, theta: np.ndarray, stop: float) -> None:

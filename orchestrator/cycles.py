@@ -1,0 +1,180 @@
+"""Pumping-cycle metrics of one run, derived from its logged time series.
+
+The master adds :func:`cycle_summary` to every run's summary (also to a failed run's,
+from the rows logged up to the failure). Signals are found by variable name, whatever
+the component is called: the column ``"<component>.<variable>"`` whose variable part is
+``flight_mode``, ``cycle_count``, ``tether_force_set``, ``path_error`` (controller),
+``force_ground``, ``reel_speed`` (tether_winch), ``position_O_z``, ``airspeed``,
+``alpha`` (aircraft). A field whose signals were not logged is left out; nothing raises.
+
+Definitions (``t_i`` the logged times, all quantities SI):
+
+- Mechanical power ``P = force_ground * reel_speed`` (W, positive while reeling out
+  under load), integrated with the trapezoid rule over the logged rows, so energies are
+  as fine as the logging interval.
+- A cycle is completed when ``cycle_count`` rises (the controller counts at the end of
+  each retraction, where the transition to the next traction phase starts). Its
+  *boundary sample* is the first logged row with the new count. Cycle 1 spans from the
+  first logged sample after the launch (``flight_mode != 0``) before the first rise (the
+  first row if there is none) to the first boundary sample; cycle k > 1 spans from the
+  (k-1)-th to the k-th boundary sample.
+  Consecutive cycles share their boundary sample, so their energies add up to the
+  integral over their whole span. A cycle still under way at the end is not listed.
+- Per cycle, ``energy_J``, ``max_tether_force_N`` and ``min_altitude_m`` use the closed
+  span; the traction RMS values use the traction rows of the half-open span (the end
+  sample is the next cycle's first traction row); the phase durations hold each row's
+  flight mode until the next row, so they add up to ``duration_s``.
+- ``crashed``: the run stopped with a ground-contact error (the aircraft's ``fmi2DoStep``
+  returned ``fmi2Discard``, or the FMU says "below the ground"), or a logged altitude
+  ``-position_O_z`` is at or below 0 m.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+RUPTURE_FORCE = 2000.0
+"""Upset threshold on the ground tether tension (N): the maximum allowable tether tension
+of 2 kN of Rapp & Schmehl, *Enhancing Resilience of Airborne Wind Energy Systems Through
+Upset Condition Avoidance*. A run with a sample strictly above it is an upset."""
+
+# Flight modes of the controller role contract (fmus/roles/controller.json).
+LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
+
+_GROUND_MESSAGE = "below the ground"  # the built-in aircraft's words on ground contact
+
+
+def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
+                  error: str | None = None) -> dict[str, Any]:
+    """Pumping-cycle, upset and envelope fields of a run, as plain JSON-ready values.
+
+    ``columns`` maps ``"<component>.<variable>"`` to one value per logged row at
+    ``times`` (s); ``error`` is the run's error message (``None`` if it succeeded).
+    """
+    t = np.asarray(times, dtype=np.float64)
+    signals = {name.rsplit(".", 1)[-1]: (name, np.asarray(values, dtype=np.float64))
+               for name, values in reversed(list(columns.items()))}  # first match wins
+
+    def get(variable: str) -> np.ndarray | None:
+        return signals[variable][1] if variable in signals else None
+
+    force, reel, force_set = get("force_ground"), get("reel_speed"), get("tether_force_set")
+    mode, count, path_error = get("flight_mode"), get("cycle_count"), get("path_error")
+    z = get("position_O_z")
+    altitude = None if z is None else -z
+    power = None if force is None or reel is None else force * reel
+    out: dict[str, Any] = {}
+
+    if count is not None:
+        counted = _finite(count)
+        out["cycles_completed"] = int(round(counted[-1])) if counted.size else 0
+        if mode is not None:
+            cycles = [_cycle(t, a, b, mode, power, force, force_set, path_error, altitude)
+                      for a, b in _cycle_bounds(count, mode)]
+            out["cycles"] = cycles
+            if power is not None:
+                duration = sum(c["duration_s"] for c in cycles)
+                energies = [c["energy_J"] for c in cycles]
+                out["mean_cycle_power_W"] = (sum(energies) / duration if duration > 0
+                                             and None not in energies else None)
+
+    aircraft = next((signals[v][0].rsplit(".", 1)[0] for v in ("position_O_z", "airspeed")
+                     if v in signals), "aircraft")
+    out.update(_crash(t, altitude, error, aircraft))
+
+    if force is not None:
+        above = np.flatnonzero(force > RUPTURE_FORCE)
+        out["upset"] = bool(above.size)
+        out["first_upset_time_s"] = float(t[above[0]]) if above.size else None
+        out["max_tether_force_N"] = _max(force)
+    for key, values, reduce in (("min_airspeed_m_s", get("airspeed"), _min),
+                                ("alpha_min_rad", get("alpha"), _min),
+                                ("alpha_max_rad", get("alpha"), _max),
+                                ("min_altitude_m", altitude, _min)):
+        if values is not None:
+            out[key] = reduce(values)
+    return out
+
+
+def _cycle_bounds(count: np.ndarray, mode: np.ndarray) -> list[tuple[int, int]]:
+    """(start, end) row indices of the completed cycles (see the module docstring)."""
+    counts = np.rint(count)
+    rises = (np.flatnonzero(counts[1:] > counts[:-1]) + 1).tolist()
+    if not rises:
+        return []
+    flying = np.flatnonzero(np.rint(mode[:rises[0]]) != LAUNCH)
+    starts = [int(flying[0]) if flying.size else 0] + rises[:-1]
+    return list(zip(starts, rises, strict=True))
+
+
+def _cycle(t: np.ndarray, a: int, b: int, mode: np.ndarray, power: np.ndarray | None,
+           force: np.ndarray | None, force_set: np.ndarray | None,
+           path_error: np.ndarray | None, altitude: np.ndarray | None) -> dict[str, Any]:
+    """The fields of the cycle from row ``a`` to boundary row ``b``."""
+    span = slice(a, b + 1)
+    duration = float(t[b] - t[a])
+    held = np.rint(mode[a:b])  # each row's mode, held until the next row
+    dt = np.diff(t[span])
+    cycle: dict[str, Any] = {
+        "start_time_s": float(t[a]), "end_time_s": float(t[b]), "duration_s": duration,
+        "traction_duration_s": float(dt[held == TRACTION].sum()),
+        "retraction_duration_s": float(dt[held == RETRACTION].sum()),
+        "transition_duration_s": float(dt[(held == TO_RETRACTION) | (held == TO_TRACTION)]
+                                       .sum()),
+    }
+    if power is not None:
+        p = power[span]
+        energy = _num(float(np.sum(0.5 * (p[1:] + p[:-1]) * dt)))
+        cycle["energy_J"] = energy
+        cycle["mean_power_W"] = (_num(energy / duration) if energy is not None and duration > 0
+                                 else None)
+    traction = held == TRACTION
+    if force is not None:
+        cycle["max_tether_force_N"] = _max(force[span])
+        if force_set is not None:
+            cycle["rms_force_error_traction_N"] = _rms((force - force_set)[a:b][traction])
+    if path_error is not None:
+        cycle["rms_path_error_traction_m"] = _rms(path_error[a:b][traction])
+    if altitude is not None:
+        cycle["min_altitude_m"] = _min(altitude[span])
+    return cycle
+
+
+def _crash(t: np.ndarray, altitude: np.ndarray | None, error: str | None,
+           aircraft: str) -> dict[str, Any]:
+    """``crashed`` and ``crash_reason``: a ground-contact error, else altitude <= 0 logged."""
+    if error is not None and (_GROUND_MESSAGE in error or (
+            f"component '{aircraft}'" in error and "fmi2DoStep returned fmi2Discard" in error)):
+        return {"crashed": True, "crash_reason": error}
+    below = np.flatnonzero(altitude <= 0.0) if altitude is not None else np.zeros(0, int)
+    if below.size:
+        i = int(below[0])
+        reason = f"altitude {altitude[i] + 0.0:.3g} m (at or below the ground) at t = {t[i]:.6g} s"
+        return {"crashed": True, "crash_reason": reason}
+    return {"crashed": False, "crash_reason": None}
+
+
+def _num(x: float) -> float | None:
+    """A plain float, or None for NaN/Inf (JSON has neither)."""
+    return float(x) if np.isfinite(x) else None
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    return x[np.isfinite(x)]
+
+
+def _min(x: np.ndarray) -> float | None:
+    x = _finite(x)
+    return float(x.min()) if x.size else None
+
+
+def _max(x: np.ndarray) -> float | None:
+    x = _finite(x)
+    return float(x.max()) if x.size else None
+
+
+def _rms(x: np.ndarray) -> float | None:
+    return _num(float(np.sqrt(np.mean(x * x)))) if x.size else None
