@@ -156,6 +156,11 @@ def cv_mcc(make_pipeline: Callable[[], Pipeline], X: np.ndarray, y: np.ndarray,
                                          n_jobs=n_jobs)))
 
 
+def relative_gain(prev: float, new: float) -> float:
+    """(new - prev) / |prev|, the stop criterion's gain; the plain difference when prev is 0."""
+    return (new - prev) / abs(prev) if prev != 0 else new - prev
+
+
 def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str],
                    make_pipeline: Callable[[], Pipeline] = surrogate_pipeline,
                    n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
@@ -181,12 +186,9 @@ def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str],
                   for j in remaining]
         best = int(np.argmax(scores))
         step = Step(names[remaining[best]], remaining[best], scores[best])
-        if result.history:
-            prev = result.history[-1].mcc
-            gain = (step.mcc - prev) / abs(prev) if prev != 0 else step.mcc - prev
-            if gain < rel_tol:
-                result.rejected = step
-                break
+        if result.history and relative_gain(result.history[-1].mcc, step.mcc) < rel_tol:
+            result.rejected = step
+            break
         result.history.append(step)
         remaining.pop(best)
     return result

@@ -1,7 +1,8 @@
 """Train the SVM upset predictor and write the monitor's model file (paper step B).
 
 Pipeline: window features (``fmus/monitor/features.py``, the code the
-monitor runs online) -> greedy forward selection with the fast surrogate
+monitor runs online) -> a stratified hold-out split (by run when runs are
+known) -> greedy forward selection with the fast surrogate
 (:func:`~kiteguard.analysis.selection.surrogate_pipeline`: Mahalanobis SMOTE
 -> StandardScaler -> LinearSVC; stratified 10-fold CV, folds grouped by run
 when runs are known, mean MCC, relative-gain stop) -> the final predictor on
@@ -10,13 +11,25 @@ the selected features.
 The final model is :func:`~kiteguard.analysis.selection.rbf_pipeline`:
 Mahalanobis SMOTE -> StandardScaler -> Nystroem map of the RBF kernel ->
 LinearSVC, an approximate RBF SVM. It is final rather than exact ``SVC``
-because it scales to the paper's ~1.3 M balanced vectors (about 100 s per
-fit against 6-20 h for exact ``SVC``, design/analysis.md) with the same MCC.
+because its fit time grows about linearly with the balanced vectors (n^1.1)
+where exact ``SVC`` grows as n^1.8-n^3 with the number of support vectors,
+at the same hold-out MCC (tests/benchmarks/bench_svm_scale.py). Its memory is
+~24 B per vector and component (Nystroem features plus liblinear's copy):
+~27 GB for the paper's ~1.1e6 balanced training vectors.
 SMOTE is a pipeline step, so it only resamples the training data passed to
 ``fit``; data held out for testing is never resampled.
 
+Hold-out: the first of ``holdout_folds`` (5) stratified folds is split off
+before selection; selection and the final fit only see the rest, so the
+confusion matrix and MCC on it are an honest estimate for unseen runs. (CV
+predictions of the selection folds would not be: the selection chose the
+features by their score on exactly those folds.) The written model is the one
+evaluated, i.e. fitted on 4/5 of the windows.
+
 The model file (:mod:`kiteguard.fmus.monitor.svm`) holds everything the
-monitor needs to reproduce the decision values with numpy alone.
+monitor needs to reproduce the decision values with numpy alone; the report
+files beside it (:mod:`.train_report`) show the ordered feature list, the
+selection's convergence and the hold-out confusion matrix.
 """
 
 from __future__ import annotations
@@ -32,12 +45,14 @@ from typing import Any
 
 import numpy as np
 from imblearn.pipeline import Pipeline
+from sklearn.metrics import confusion_matrix, matthews_corrcoef
 
 from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extract
 from kiteguard.fmus.monitor.svm import SvmModel, load_model, save_model
 
 from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs
-from .selection import Selection, forward_select, rbf_pipeline, surrogate_pipeline
+from .selection import Selection, cv_splits, forward_select, rbf_pipeline, surrogate_pipeline
+from .train_report import LABELS, write_report
 
 __all__ = ["TrainResult", "export", "load_model", "main_train", "result_csvs", "train",
            "train_study"]
@@ -47,13 +62,21 @@ MODEL_FILE = "model.json"
 
 @dataclass
 class TrainResult:
-    """What :func:`train` made: the model file, its numpy model and the fitted pipeline."""
+    """What :func:`train` made: model file, numpy model, fitted pipeline, selection, report.
+
+    ``holdout``: indices of the held-out windows (never used for selection or
+    fit); ``confusion``: the pipeline's confusion matrix on them (rows true,
+    columns predicted, labels -1, +1); ``report``: the report files by kind.
+    """
 
     path: Path
     model: SvmModel
     pipeline: Pipeline
     selection: Selection
     timings: dict[str, float]
+    holdout: np.ndarray
+    confusion: np.ndarray
+    report: dict[str, Path]
 
 
 def export(pipeline: Pipeline, signals: Sequence[str], sample_rate: float, window_len: int,
@@ -79,14 +102,17 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
           taus: Sequence[int] = DEFAULT_TAUS, f_high: float = DEFAULT_F_HIGH,
           n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
           n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
-          seed: int = 0, n_jobs: int | None = None,
+          holdout_folds: int = 5, seed: int = 0, n_jobs: int | None = None,
           metadata: Mapping[str, Any] | None = None) -> TrainResult:
-    """Extract features, select them, fit the final RBF SVM and write ``out_dir/model.json``.
+    """Hold out 1 / ``holdout_folds`` of the windows, select features and fit on the rest.
 
-    ``windows_by_signal``: signal -> (n_windows, window_len) at ``fs`` Hz;
-    ``labels``: -1 upset, +1 nominal; ``groups``: run of each window (folds
-    keep runs whole). ``seed`` drives the CV folds, SMOTE and Nystroem.
-    ``metadata`` is stored in the header's ``training`` entry.
+    Writes ``out_dir/model.json`` (+ ``.npz``) and the report files. The
+    header's ``training.holdout`` holds the hold-out counts, confusion
+    matrix and MCC. ``windows_by_signal``: signal -> (n_windows, window_len)
+    at ``fs`` Hz; ``labels``: -1 upset, +1 nominal; ``groups``: run of each
+    window (hold-out and CV folds keep runs whole). ``seed`` drives the
+    hold-out, the CV folds, SMOTE and Nystroem. ``metadata`` is stored in
+    the header's ``training`` entry.
     """
     y = np.asarray(labels)
     window_lens = {np.shape(w)[1] for w in windows_by_signal.values()}
@@ -98,22 +124,45 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     names, X = extract(windows_by_signal, fs, taus, f_high)
     timings["features_s"] = time.perf_counter() - t0
 
+    fit_rows, test_rows = cv_splits(y, holdout_folds, seed, groups)[0]
+    if not np.any(y[test_rows] == -1):
+        raise ValueError("the hold-out has no upset window: give more upset runs or fewer "
+                         "hold-out folds")
+    X_fit, y_fit = X[fit_rows], y[fit_rows]
+    fit_groups = None if groups is None else np.asarray(groups)[fit_rows]
+
     t0 = time.perf_counter()
-    selection = forward_select(X, y, names, partial(surrogate_pipeline, seed), n_splits=n_splits,
+    selection = forward_select(X_fit, y_fit, names,
+                               partial(surrogate_pipeline, seed), n_splits=n_splits,
                                rel_tol=rel_tol, max_features=max_features, seed=seed,
-                               groups=groups, n_jobs=n_jobs)
+                               groups=fit_groups, n_jobs=n_jobs)
     timings["select_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     pipeline = rbf_pipeline(seed, gamma=gamma, n_components=n_components, C=C)
-    pipeline.fit(X[:, selection.indices], y)
+    pipeline.fit(X_fit[:, selection.indices], y_fit)
     timings["fit_s"] = time.perf_counter() - t0
 
+    y_test = y[test_rows]
+    predicted = pipeline.predict(X[np.ix_(test_rows, selection.indices)])
+    confusion = confusion_matrix(y_test, predicted, labels=list(LABELS))
+    holdout_mcc = float(matthews_corrcoef(y_test, predicted))
     smote = pipeline.named_steps["smote"]
     training = {
         "n_windows": {"upset": int(np.sum(y == -1)), "nominal": int(np.sum(y == 1))},
         "n_synthetic": int(sum(smote.sampling_strategy_.values())),
         "n_runs": None if groups is None else int(len(np.unique(groups))),
+        "holdout": {
+            "split": f"first of {holdout_folds} stratified folds"
+                     + ("" if groups is None else ", runs kept whole")
+                     + ", split off before selection, used for neither selection nor fit",
+            "n_windows": {"upset": int(np.sum(y_test == -1)),
+                          "nominal": int(np.sum(y_test == 1))},
+            "labels": list(LABELS),
+            "confusion": confusion.tolist(),
+            "confusion_layout": "rows true, columns predicted, in the order of labels",
+            "mcc": holdout_mcc,
+        },
         "selection": {
             "surrogate": "MahalanobisSMOTE -> StandardScaler -> LinearSVC",
             "n_splits": n_splits, "rel_tol": rel_tol, "max_features": max_features,
@@ -132,7 +181,11 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     model = export(pipeline, list(windows_by_signal), fs, window_lens.pop(), taus, f_high,
                    selection.names, header)
     path = save_model(model, Path(out_dir) / MODEL_FILE)
-    return TrainResult(path, load_model(path), pipeline, selection, timings)
+    report = write_report(selection, confusion, out_dir,
+                          title=f"final model on {len(test_rows)} held-out windows, "
+                                f"MCC {holdout_mcc:.4f}")
+    return TrainResult(path, load_model(path), pipeline, selection, timings, test_rows,
+                       confusion, report)
 
 
 def result_csvs(runs: Sequence[str | Path]) -> list[Path]:
@@ -174,8 +227,8 @@ def train_study(runs: Sequence[str | Path], out_dir: str | Path,
 def main_train(study_dir: str | Path, out_dir: str | Path) -> int:
     """``kiteguard train STUDY_DIR --out MODEL_DIR``: train on every CSV under STUDY_DIR.
 
-    Prints the selected features with their CV MCC and the model path; returns
-    the exit code 0.
+    Prints the selected features with their CV MCC, the hold-out confusion
+    matrix and MCC, and the files written; returns the exit code 0.
     """
     result = train_study([study_dir], out_dir)
     training = result.model.header["training"]
@@ -184,5 +237,10 @@ def main_train(study_dir: str | Path, out_dir: str | Path) -> int:
           f"from {training['n_csv']} runs")
     for i, step in enumerate(result.selection.history, 1):
         print(f"{i:3d}  {step.feature:32s}  CV MCC {step.mcc:.4f}")
+    (tp, fn), (fp, tn) = result.confusion
+    print(f"hold-out ({len(result.holdout)} windows): upset predicted {tp} / missed {fn}, "
+          f"nominal flagged {fp} / passed {tn}, MCC {training['holdout']['mcc']:.4f}")
     print(f"model: {result.path}")
+    for path in result.report.values():
+        print(f"report: {path}")
     return 0

@@ -217,6 +217,17 @@ def test_single_window_equals_batch_row(windows: np.ndarray) -> None:
     np.testing.assert_array_equal(ft.signal_features(windows[7:8], FS, TAUS)[0], batch[7])
 
 
+def test_subset_equals_full_columns(windows: np.ndarray) -> None:
+    """Computing only some features (the online monitor) gives the same numbers, in order."""
+    names = ["fft_median", "crest", "trev_tau10", "var", "min"]
+    full = ft.signal_features(windows, FS, TAUS)
+    cols = [ft.base_names(TAUS).index(name) for name in names]
+    np.testing.assert_array_equal(ft.signal_features(windows, FS, TAUS, names=names),
+                                  full[:, cols])
+    with pytest.raises(ValueError, match="unknown features"):
+        ft.signal_features(windows, FS, TAUS, names=["mean", "trev_tau7"])
+
+
 def test_bad_inputs() -> None:
     with pytest.raises(ValueError, match="2-D"):
         ft.signal_features(np.zeros(50), FS)

@@ -11,6 +11,7 @@ import pytest
 pytest.importorskip("imblearn")
 
 from sklearn.metrics import matthews_corrcoef  # noqa: E402
+from synthetic import synthetic_windows  # noqa: E402
 
 from kiteguard.analysis import segmentation as sg  # noqa: E402
 from kiteguard.analysis import train as tr  # noqa: E402
@@ -20,20 +21,6 @@ from kiteguard.fmus.monitor.model import Monitor  # noqa: E402
 
 FS = 10.0
 N = 50  # 5 s windows at 10 Hz
-
-
-def synthetic_windows(n_upset: int, n_nominal: int, seed: int
-                      ) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """F_t noise around 1.5 kN; in upset windows it ramps up over the last 5-20 samples."""
-    rng = np.random.default_rng(seed)
-    n = n_upset + n_nominal
-    force = 1500.0 + 20.0 * rng.normal(size=(n, N))
-    k = np.arange(N)
-    for i in range(n_upset):
-        onset = N - rng.integers(5, 21)
-        force[i] += 30.0 * np.clip(k - onset, 0, None)
-    labels = np.r_[-np.ones(n_upset, dtype=int), np.ones(n_nominal, dtype=int)]
-    return {"F_t": force, "a_z_tau": rng.normal(size=(n, N))}, labels
 
 
 @pytest.fixture(scope="module")

@@ -41,7 +41,8 @@ crest, ptp_ratio, trev) is set to 0, so the online predictor never sees NaN.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from functools import cached_property, lru_cache, partial
 
 import numpy as np
 
@@ -52,12 +53,98 @@ DEFAULT_F_HIGH = 1.0
 """Frequency in Hz above which ``fft_max_above`` looks (paper: 1 Hz)."""
 
 
+class _Windows:
+    """Windows (rows) and their shared intermediates, each computed once and only when asked.
+
+    The feature functions of :func:`_features` read these, so computing a
+    subset of the features skips the intermediates only the others need.
+    """
+
+    def __init__(self, x: np.ndarray, sample_rate: float, high: np.ndarray) -> None:
+        self.x, self.n, self.sample_rate, self.high = x, x.shape[1], sample_rate, high
+
+    @cached_property
+    def mean(self) -> np.ndarray:
+        return self.x.mean(axis=1)
+
+    @cached_property
+    def median(self) -> np.ndarray:
+        return np.median(self.x, axis=1)
+
+    @cached_property
+    def c(self) -> np.ndarray:
+        return self.x - self.mean[:, None]
+
+    @cached_property
+    def c2(self) -> np.ndarray:
+        return self.c * self.c
+
+    @cached_property
+    def m2(self) -> np.ndarray:
+        return self.c2.mean(axis=1)
+
+    @cached_property
+    def rms(self) -> np.ndarray:
+        return np.sqrt(np.einsum("ij,ij->i", self.x, self.x) / self.n)
+
+    @cached_property
+    def max(self) -> np.ndarray:
+        return self.x.max(axis=1)
+
+    @cached_property
+    def min(self) -> np.ndarray:
+        return self.x.min(axis=1)
+
+    @cached_property
+    def amp(self) -> np.ndarray:
+        """Single-sided amplitude spectrum without the DC bin."""
+        amp = np.abs(np.fft.rfft(self.x, axis=1)[:, 1:]) * (2.0 / self.n)
+        if self.n % 2 == 0:
+            amp[:, -1] *= 0.5
+        return amp
+
+    def cumsum_range(self) -> np.ndarray:
+        """max - min of the cumulative sum (plain, not mean-removed)."""
+        cs = np.cumsum(self.x, axis=1)
+        return cs.max(axis=1) - cs.min(axis=1)
+
+    def trev(self, tau: int) -> np.ndarray:
+        """Time-reversal asymmetry mean(d^3) / mean(d^2)^1.5, d = x(t) - x(t - tau)."""
+        d = self.x[:, tau:] - self.x[:, :-tau]
+        d2 = d * d
+        return _ratio((d2 * d).mean(axis=1), d2.mean(axis=1) ** 1.5)
+
+
+Feature = Callable[[_Windows], np.ndarray]
+
+
+@lru_cache(maxsize=8)
+def _features(taus: tuple[int, ...], f_high: float) -> dict[str, Feature]:
+    """Feature name -> function of the windows, in column order (defines :func:`base_names`)."""
+    return {
+        "mean": lambda w: w.mean,
+        "median": lambda w: w.median,
+        "rms": lambda w: w.rms,
+        "var": lambda w: w.m2 * (w.n / (w.n - 1)),
+        "max": lambda w: w.max,
+        "min": lambda w: w.min,
+        "ptp_ratio": lambda w: _ratio(w.max - w.min, w.rms),
+        "skew": lambda w: _ratio((w.c2 * w.c).mean(axis=1), w.m2 ** 1.5),
+        "kurtosis": lambda w: _ratio((w.c2 * w.c2).mean(axis=1), w.m2 * w.m2),
+        "crest": lambda w: _ratio(np.maximum(np.abs(w.max), np.abs(w.min)), w.rms),
+        "mad": lambda w: np.median(np.abs(w.x - w.median[:, None]), axis=1),
+        "cumsum_range": _Windows.cumsum_range,
+        **{f"trev_tau{tau}": partial(_Windows.trev, tau=tau) for tau in taus},
+        "max_slope": lambda w: (w.x[:, 1:] - w.x[:, :-1]).max(axis=1) * w.sample_rate,
+        "fft_median": lambda w: np.median(w.amp, axis=1),
+        "fft_max": lambda w: w.amp.max(axis=1),
+        f"fft_max_above_{f_high:g}hz": lambda w: w.amp[:, w.high].max(axis=1),
+    }
+
+
 def base_names(taus: Sequence[int] = DEFAULT_TAUS, f_high: float = DEFAULT_F_HIGH) -> list[str]:
     """Feature names of one signal, in the column order of :func:`signal_features`."""
-    return (["mean", "median", "rms", "var", "max", "min", "ptp_ratio", "skew", "kurtosis",
-             "crest", "mad", "cumsum_range"]
-            + [f"trev_tau{tau}" for tau in taus]
-            + ["max_slope", "fft_median", "fft_max", f"fft_max_above_{f_high:g}hz"])
+    return list(_features(tuple(taus), float(f_high)))
 
 
 def feature_names(signals: Sequence[str], taus: Sequence[int] = DEFAULT_TAUS,
@@ -74,11 +161,14 @@ def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
 
 
 def signal_features(windows: np.ndarray, sample_rate: float, taus: Sequence[int] = DEFAULT_TAUS,
-                    f_high: float = DEFAULT_F_HIGH) -> np.ndarray:
+                    f_high: float = DEFAULT_F_HIGH,
+                    names: Sequence[str] | None = None) -> np.ndarray:
     """Features of one signal for every window: (n_windows, window_len) -> (n_windows, n_feat).
 
-    Columns follow :func:`base_names`. ``sample_rate`` in Hz scales the
-    slope and places the FFT bins.
+    Columns follow :func:`base_names`, or ``names`` (a subset of them, in that
+    order): only what those features need is computed, which the online
+    monitor uses to score its window quickly. ``sample_rate`` in Hz scales
+    the slope and places the FFT bins.
     """
     x = np.asarray(windows, dtype=float)
     if x.ndim != 2:
@@ -89,36 +179,13 @@ def signal_features(windows: np.ndarray, sample_rate: float, taus: Sequence[int]
     high = np.fft.rfftfreq(n, 1.0 / sample_rate)[1:] > f_high
     if not high.any():
         raise ValueError(f"no FFT bin above {f_high} Hz at {sample_rate} Hz sample rate")
-
-    mean = x.mean(axis=1)
-    median = np.median(x, axis=1)
-    c = x - mean[:, None]
-    c2 = c * c
-    m2 = c2.mean(axis=1)
-    m3 = (c2 * c).mean(axis=1)
-    m4 = (c2 * c2).mean(axis=1)
-    rms = np.sqrt(np.einsum("ij,ij->i", x, x) / n)
-    xmax = x.max(axis=1)
-    xmin = x.min(axis=1)
-    peak = np.maximum(np.abs(xmax), np.abs(xmin))
-    mad = np.median(np.abs(x - median[:, None]), axis=1)
-    cs = np.cumsum(x, axis=1)
-    trev = []
-    for tau in taus:
-        d = x[:, tau:] - x[:, :-tau]
-        d2 = d * d
-        trev.append(_ratio((d2 * d).mean(axis=1), d2.mean(axis=1) ** 1.5))
-    slope = (x[:, 1:] - x[:, :-1]).max(axis=1) * sample_rate
-
-    amp = np.abs(np.fft.rfft(x, axis=1)[:, 1:]) * (2.0 / n)  # single-sided, DC dropped
-    if n % 2 == 0:
-        amp[:, -1] *= 0.5
-
-    columns = [mean, median, rms, m2 * (n / (n - 1)), xmax, xmin, _ratio(xmax - xmin, rms),
-               _ratio(m3, m2 ** 1.5), _ratio(m4, m2 * m2), _ratio(peak, rms), mad,
-               cs.max(axis=1) - cs.min(axis=1), *trev, slope,
-               np.median(amp, axis=1), amp.max(axis=1), amp[:, high].max(axis=1)]
-    return np.column_stack(columns)
+    functions = _features(tuple(taus), float(f_high))
+    unknown = [] if names is None else [name for name in names if name not in functions]
+    if unknown:
+        raise ValueError(f"unknown features {unknown}; known: {list(functions)}")
+    w = _Windows(x, sample_rate, high)
+    return np.column_stack([functions[name](w)
+                            for name in (functions if names is None else names)])
 
 
 def extract(windows: Mapping[str, np.ndarray], sample_rate: float,

@@ -21,7 +21,9 @@ need, sampled at the model's sample rate f_s:
 - Wind in frame W is computed from the O-frame wind and the wind direction
   with :func:`.svm.wind_w`, the formula the training segmentation uses.
 - At each sample with a full window the selected features of the trailing
-  window are computed with :mod:`.features` and scored:
+  window are computed with :mod:`.features` (only the base features the model
+  uses, all used signals in one call; the same values as the offline
+  extraction) and scored:
   ``upset_score = -decision`` (decision > 0 is the SVM's nominal class +1),
   so a positive score means upset, and ``upset_flag = upset_score > 0``, as
   the role says. Before the first full window the score is 0 and the flag
@@ -72,11 +74,17 @@ class Monitor:
         if unknown:
             raise ValueError(f"model {self.model_path} needs signals the monitor does not "
                              f"have: {unknown}")
-        names = base_names(svm.taus, svm.f_high)
-        self._columns = [(self._signals.index(sig), names.index(feat))
-                         for sig, feat in (f.split(".", 1) for f in svm.features)]
+        split = [f.split(".", 1) for f in svm.features]
+        needed = {feat for _, feat in split}
+        # only the base features the model selected are computed, for all used signals in
+        # one call (a row per signal); _rows, _cols pick the model's columns from it
+        self._base = [b for b in base_names(svm.taus, svm.f_high) if b in needed]
+        self._rows = np.array([self._signals.index(sig) for sig, _ in split])
+        self._cols = np.array([self._base.index(feat) for _, feat in split])
         self._svm = svm
-        self._buffer = np.zeros((len(self._signals), svm.window_len))
+        # each sample is written at pos and pos + n, so the window is always the contiguous
+        # view [start, start + n) of this double-length buffer (no copy per sample)
+        self._buffer = np.zeros((len(self._signals), 2 * svm.window_len))
         self._count = 0  # samples taken so far
         self._last: int | None = None  # grid index of the newest sample, None: start time
         self.upset_flag = False
@@ -120,14 +128,12 @@ class Monitor:
         pos = self._count % n
         for i, signal in enumerate(self._signals):
             value = wind[signal] if signal in wind else getattr(self, INPUT_SIGNALS[signal])
-            self._buffer[i, pos] = float(value)
+            self._buffer[i, pos] = self._buffer[i, pos + n] = float(value)
         self._count += 1
         if self._count < n:
             return
         start = self._count % n  # oldest sample of the window
-        window = np.concatenate((self._buffer[:, start:], self._buffer[:, :start]), axis=1)
-        per_signal = [signal_features(window[i:i + 1], svm.sample_rate, svm.taus, svm.f_high)[0]
-                      for i in range(len(self._signals))]
-        row = np.array([per_signal[i][j] for i, j in self._columns])
-        self.upset_score = -float(svm.decision(row))
+        window = self._buffer[:, start:start + n]
+        features = signal_features(window, svm.sample_rate, svm.taus, svm.f_high, self._base)
+        self.upset_score = -float(svm.decision(features[self._rows, self._cols]))
         self.upset_flag = self.upset_score > 0.0

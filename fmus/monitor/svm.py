@@ -9,6 +9,13 @@ arrays and evaluated here:
     phi = k @ normalization^T
     decision = phi @ coef + intercept
 
+in this order, scikit-learn's. |c_j|^2 is computed once when the model is
+made. Folding ``normalization^T @ coef`` into one vector would save the
+(n_components x n_components) product, most of the cost of one decision,
+but the normalisation is ill-conditioned and the reordered sum moves the
+decision by up to 2.4e-9 (tests/test_train.py model), more than the 1e-9 to
+which online and offline scores agree.
+
 ``decision`` is scikit-learn's ``decision_function`` of the pipeline: positive
 means the class +1 (nominal), negative the class -1 (upset). The monitor
 publishes ``upset_score = -decision`` so that a positive score means upset.
@@ -76,6 +83,11 @@ class SvmModel:
     coef: np.ndarray
     intercept: float
     header: dict[str, Any] = field(default_factory=dict)
+    _c2: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        """Square norms of the Nystroem components, once rather than per decision."""
+        self._c2 = np.einsum("ij,ij->i", self.components, self.components)
 
     def decision(self, features: Sequence[float] | np.ndarray) -> np.ndarray | float:
         """scikit-learn decision value(s) of one feature row (float) or a matrix (array).
@@ -92,7 +104,7 @@ class SvmModel:
         # so the exact difference form would drift from decision_function by ~1e-9.
         d2 = -2.0 * (z @ self.components.T)
         d2 += np.einsum("ij,ij->i", z, z)[:, None]
-        d2 += np.einsum("ij,ij->i", self.components, self.components)[None, :]
+        d2 += self._c2[None, :]
         np.maximum(d2, 0.0, out=d2)
         out = np.exp(d2 * -self.gamma) @ self.normalization.T @ self.coef + self.intercept
         return float(out[0]) if x.ndim == 1 else out
