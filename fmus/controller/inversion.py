@@ -28,6 +28,7 @@ from ..aircraft.aero import AREA, coefficients
 
 G = 9.81  # m/s2
 ALPHA_MIN, ALPHA_MAX = math.radians(-6.0), math.radians(9.0)  # rad, validity of the aero fit
+BISECTION_TOLERANCE = 1e-12  # rad
 
 
 @njit(cache=True)
@@ -91,18 +92,18 @@ def lift_coefficient(alpha: float) -> float:
 
 
 @njit(cache=True)
-def alpha_for_lift(lift: float, tolerance: float = 1e-12) -> float:
+def alpha_for_lift(lift: float) -> float:
     """alpha_set = C_L^-1(lift) by bisection on [-6, 9] deg, clipped to that range.
 
     C_L rises monotonically over the fit's validity range (tested), so the
-    bisection is exact to ``tolerance`` rad.
+    bisection is exact to ``BISECTION_TOLERANCE`` rad.
     """
     low, high = ALPHA_MIN, ALPHA_MAX
     if lift <= lift_coefficient(low):
         return low
     if lift >= lift_coefficient(high):
         return high
-    while high - low > tolerance:
+    while high - low > BISECTION_TOLERANCE:
         middle = 0.5 * (low + high)
         if lift_coefficient(middle) < lift:
             low = middle

@@ -28,6 +28,9 @@ import math
 import numpy as np
 from numba import njit
 
+NEWTON_STEPS = 10  # at most this many Newton steps of the closest-point search
+NEWTON_TOLERANCE = math.radians(0.1)  # rad, stop when the Newton step is below it
+
 
 @njit(cache=True)
 def _quotient(n: float, n1: float, n2: float, d: float, d1: float, d2: float
@@ -87,27 +90,27 @@ def path_w(s: float, a: float, b: float, phi_r: float) -> tuple[np.ndarray, np.n
 
 
 @njit(cache=True)
-def closest_s(direction_w: np.ndarray, s0: float, a: float, b: float, phi_r: float,
-              max_iterations: int = 10, tolerance: float = math.radians(0.1)
+def closest_s(direction_w: np.ndarray, s0: float, a: float, b: float, phi_r: float
               ) -> tuple[float, int]:
     """Path parameter of the point closest to the unit direction ``direction_w``.
 
     Newton on f(s) = p_hat . dq/ds = 0 (the stationary point of p_hat . q(s)),
-    s <- s - f / f', warm-started at ``s0``, at most ``max_iterations`` steps,
-    stopping when |ds| < ``tolerance``. Returns s in [0, 2 pi) and the steps used.
+    s <- s - f / f', warm-started at ``s0``, at most ``NEWTON_STEPS`` steps,
+    stopping when |ds| < ``NEWTON_TOLERANCE``. Returns s in [0, 2 pi) and the steps used.
+    (No default arguments: numba re-dispatches every call that omits one.)
     """
     p_hat = direction_w / np.linalg.norm(direction_w)
     s = s0
-    for iteration in range(1, max_iterations + 1):
+    for iteration in range(1, NEWTON_STEPS + 1):
         _, tangent, curvature = path_w(s, a, b, phi_r)
         slope = p_hat @ curvature
         if slope == 0.0:
             break
         ds = (p_hat @ tangent) / slope
         s -= ds
-        if abs(ds) < tolerance:
+        if abs(ds) < NEWTON_TOLERANCE:
             return s % (2.0 * math.pi), iteration
-    return s % (2.0 * math.pi), max_iterations
+    return s % (2.0 * math.pi), NEWTON_STEPS
 
 
 @njit(cache=True)
