@@ -36,7 +36,10 @@ Cascade, outer to inner, each loop several times faster than the one around it:
 
 Avoidance (paper step C): while ``upset_flag`` is set, F_set drops to
 ``force_set_avoidance`` (shaped with ``avoidance_bandwidth``); it returns to
-the phase's set point once the flag is clear and F_ground <= 1.2 times that value.
+the phase's set point once the flag is clear and F_ground <= ``avoidance_exit_force``.
+The paper exits at 1.2 x 10 N; a hanging tether of several hundred metres
+alone keeps the ground tension above that (0.0046 kg/m x 750 m x g = 34 N), so
+the exit is a parameter, 60 N by default.
 """
 
 from __future__ import annotations
@@ -91,6 +94,8 @@ class PumpingCycleController:
         Parameter("force_set_retraction", 200.0, "N", "tether force set point in retraction"),
         Parameter("force_set_avoidance", 10.0, "N", "set point while an upset is predicted"),
         Parameter("force_set_bandwidth", 0.5, "rad/s", "set-point filter between phases"),
+        Parameter("avoidance_exit_force", 60.0, "N", "the avoidance ends once the flag is "
+                  "clear and the ground tension is at or below this"),
         Parameter("avoidance_bandwidth", 4.0, "rad/s", "set-point filter of the avoidance drop"),
         Parameter("alpha_traction", 5.0 * DEG, "rad", "traction: mean angle-of-attack set "
                   "point the force margin adapts to (lift reserve for the turns)"),
@@ -285,7 +290,7 @@ class PumpingCycleController:
         """Shaped tether-force set point of the phase, or of the avoidance manoeuvre."""
         if self.upset_flag:
             self._avoiding = True
-        elif self._avoiding and self.tether_force_ground <= 1.2 * self.force_set_avoidance:
+        elif self._avoiding and self.tether_force_ground <= self.avoidance_exit_force:
             self._avoiding = False
         if self._avoiding:
             target, bandwidth = self.force_set_avoidance, self.avoidance_bandwidth

@@ -1,8 +1,16 @@
 """Upset predictor of the ``monitor`` role: threshold rule or trained SVM (paper step B).
 
+``forced_start`` < ``forced_stop``: the flag is also forced on over that time
+window (after the predictor's own decision), so a scenario can order the
+avoidance manoeuvre at a chosen time.
+
 ``model_path`` empty (default): the paper's threshold predictor. The score is
 the ground tension relative to the raised set point minus one,
-F_t / (F_set (1 + q)) - 1; the flag is set while the score is positive.
+F_t / (F_ref (1 + q)) - 1 with F_ref = max(F_set, ``force_reference``); the
+flag is set while the score is positive. With ``force_reference`` at the
+traction set point this is the paper's F_t > F_t,set + q in every phase (the
+lowered set point of the avoidance manoeuvre or of the retraction does not
+lower the threshold).
 
 ``model_path`` set: the SVM predictor of a model file written by
 ``analysis/train.py`` (read by :mod:`.svm`, numpy only). The monitor keeps
@@ -51,6 +59,12 @@ class Monitor:
                   "(threshold predictor)"),
         Parameter("model_path", "", "", "SVM model file (model.json written by kiteguard "
                   "train); empty: threshold predictor", "String"),
+        Parameter("force_reference", 0.0, "N", "the threshold refers to max(F_set, this): the "
+                  "traction set point gives the paper's F_t,set + q in every flight phase "
+                  "(0: the current set point)"),
+        Parameter("forced_start", 0.0, "s", "the flag is forced on from this time ..."),
+        Parameter("forced_stop", 0.0, "s", "... until this time (a scenario's time table for "
+                  "the avoidance manoeuvre; start = stop: never)"),
     )
 
     def __init__(self) -> None:
@@ -92,6 +106,11 @@ class Monitor:
         self._sample(svm)
 
     def step(self, t: float, h: float) -> None:
+        self._predict(t, h)
+        if self.forced_start <= t + h < self.forced_stop:
+            self.upset_flag = True
+
+    def _predict(self, t: float, h: float) -> None:
         if self._svm is None:
             self._threshold()
             return
@@ -116,7 +135,7 @@ class Monitor:
             self._sample(self._svm)
 
     def _threshold(self) -> None:
-        threshold = (1.0 + self.margin) * self.tether_force_set
+        threshold = (1.0 + self.margin) * max(self.tether_force_set, self.force_reference)
         self.upset_score = self.tether_force_ground / max(threshold, 1e-9) - 1.0
         self.upset_flag = self.upset_score > 0.0
 

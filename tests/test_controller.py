@@ -1,0 +1,290 @@
+"""The pumping-cycle controller: its pieces against kinematics and the aircraft model, its state
+machine on hand-made inputs, and the closed loop through FMI (one cycle, the avoidance)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kiteguard.fmus.aircraft.aero import AREA, CHORD, SPAN, coefficients
+from kiteguard.fmus.aircraft.model import euler_to_quat, rotation
+from kiteguard.fmus.controller.flight import (
+    INERTIA,
+    SURFACE_LIMITS,
+    allocate,
+    bank_angle,
+    body_rate_command,
+)
+from kiteguard.fmus.controller.guidance import (
+    angle_rates,
+    course_and_path_angle,
+    line_direction,
+    rotation_wo,
+    traction_direction,
+)
+from kiteguard.fmus.controller.model import (
+    RETRACTION,
+    TO_RETRACTION,
+    TRACTION,
+    PumpingCycleController,
+)
+from kiteguard.fmus.controller.path import path_w
+from kiteguard.fmus.controller.winch import WinchForceControl
+from kiteguard.fmus.tether_winch.model import ACCEL_LIMIT, FRICTION
+from kiteguard.fmus.tether_winch.model import INERTIA as DRUM_INERTIA
+from kiteguard.orchestrator.master import RunResult, System
+from kiteguard.orchestrator.scenario import load_scenario
+
+A, B, PHI = 0.3, 0.6, math.radians(30.0)  # a lemniscate on the unit sphere
+
+
+# -- guidance ---------------------------------------------------------------------------------
+def test_on_the_path_the_guidance_flies_along_the_tangent_with_the_path_curvature() -> None:
+    s, r, speed = 0.7, 400.0, 30.0
+    q, t, t2 = path_w(s, A, B, PHI)
+    t_hat = t / np.linalg.norm(t)
+    u, du, error = traction_direction(q * r, t_hat * speed, 0.0, s, A, B, PHI, 0.1, 1.0)
+    assert abs(error) < 1e-9
+    np.testing.assert_allclose(u, t_hat, atol=1e-9)
+    # feed-forward: d u / dt = v kappa, kappa the curvature of r q(s) (finite differences)
+    ds = 1e-5
+    def unit_tangent(x: float) -> np.ndarray:
+        tangent = path_w(x, A, B, PHI)[1]
+        return tangent / np.linalg.norm(tangent)
+    arc_rate = np.linalg.norm(t) * r  # m per unit s
+    kappa = (unit_tangent(s + ds) - unit_tangent(s - ds)) / (2 * ds) / arc_rate
+    np.testing.assert_allclose(du, kappa * speed, rtol=1e-6, atol=1e-9)
+    # the other direction of travel: reversed tangent, same curvature
+    u_back, du_back, _ = traction_direction(q * r, -t_hat * speed, 0.0, s, A, B, PHI, 0.1, -1.0)
+    np.testing.assert_allclose(u_back, -t_hat, atol=1e-9)
+    np.testing.assert_allclose(du_back, du, atol=1e-12)
+
+
+def test_right_of_the_path_the_error_is_positive_and_the_guidance_steers_left() -> None:
+    s, r = 0.7, 400.0
+    q, t, _ = path_w(s, A, B, PHI)
+    t_hat = t / np.linalg.norm(t)
+    right = np.cross(-q, t_hat)
+    offset = 0.02  # rad, 8 m
+    p = (q * math.cos(offset) + right * math.sin(offset)) * r
+    u, _, error = traction_direction(p, t_hat * 30.0, 0.0, s, A, B, PHI, 0.1, 1.0)
+    assert error == pytest.approx(offset * r, rel=1e-6)
+    assert u @ right < 0.0  # back towards the path
+    # intercept angle atan(delta / delta_0) in the tangential plane
+    assert math.asin(-(u @ right)) == pytest.approx(math.atan(offset / 0.1), abs=2e-3)
+
+
+def test_the_radial_velocity_wanted_is_the_reel_speed() -> None:
+    s, r = 0.7, 400.0
+    q, t, _ = path_w(s, A, B, PHI)
+    t_hat = t / np.linalg.norm(t)
+    u, _, _ = traction_direction(q * r, t_hat * 30.0, 5.0, s, A, B, PHI, 0.1, 1.0)
+    assert u @ q == pytest.approx(5.0 / math.hypot(30.0, 5.0), rel=1e-9)
+
+
+def test_line_guidance_points_along_the_line_and_back_onto_it() -> None:
+    start, end = np.array([300.0, 0.0, -200.0]), np.array([50.0, 100.0, -250.0])
+    d_hat = (end - start) / np.linalg.norm(end - start)
+    u, offset, progress = line_direction(start + 0.25 * (end - start), start, end, 100.0)
+    np.testing.assert_allclose(u, d_hat, atol=1e-12)
+    assert offset == pytest.approx(0.0, abs=1e-9) and progress == pytest.approx(0.25)
+    side = np.cross(d_hat, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    u, offset, _ = line_direction(start + 0.5 * (end - start) + 20.0 * side, start, end, 100.0)
+    assert offset == pytest.approx(20.0) and u @ side == pytest.approx(-20.0 / math.hypot(100, 20))
+
+
+def test_course_and_path_angle_rates_match_finite_differences() -> None:
+    def direction(time: float) -> np.ndarray:
+        chi, gamma = 0.3 + 0.5 * time, 0.2 - 0.4 * time
+        return np.array([math.cos(gamma) * math.cos(chi), math.cos(gamma) * math.sin(chi),
+                         -math.sin(gamma)])
+    u, du = direction(0.0), (direction(1e-6) - direction(-1e-6)) / 2e-6
+    assert course_and_path_angle(u) == pytest.approx((0.3, 0.2))
+    assert angle_rates(u, du) == pytest.approx((0.5, -0.4), rel=1e-6)
+
+
+def test_wind_frame_is_downwind_left_up() -> None:
+    m = rotation_wo(math.pi / 2)  # wind towards the east
+    np.testing.assert_allclose(m @ [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(m @ [0.0, 0.0, -1.0], [0.0, 0.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(m @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-15)  # north: left
+
+
+# -- attitude and rate loops ------------------------------------------------------------------
+def test_bank_angle_is_the_roll_angle_in_level_flight_along_the_body_axis() -> None:
+    quat = np.array(euler_to_quat(0.4, 0.0, 1.0))
+    assert bank_angle(quat, 0.0, 0.0) == pytest.approx(0.4, abs=1e-12)
+
+
+def test_body_rate_command_inverts_the_angle_kinematics() -> None:
+    alpha = 0.1
+    omega = body_rate_command(0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, alpha, 0.0)
+    np.testing.assert_allclose(omega, [0.0, 0.3, 0.0], atol=1e-15)
+    omega = body_rate_command(0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, alpha, 0.0)
+    # a roll about the airspeed vector: p = cos(alpha) mu_dot, r = sin(alpha) mu_dot
+    np.testing.assert_allclose(omega, [0.5 * math.cos(alpha), 0.0, 0.5 * math.sin(alpha)],
+                               atol=1e-15)
+    # a level turn at bank mu: the body rates of chi_dot about the vertical
+    mu, chi_dot = 0.5, 0.2
+    omega = body_rate_command(0.0, 0.0, 0.0, chi_dot, 0.0, mu, 0.0, 0.0, 0.0)
+    np.testing.assert_allclose(omega, [0.0, chi_dot * math.sin(mu), chi_dot * math.cos(mu)],
+                               atol=1e-15)
+
+
+def _angular_acceleration(delta: np.ndarray, omega: np.ndarray, va: float, alpha: float,
+                          beta: float) -> np.ndarray:
+    """The aircraft model's angular acceleration with these deflections (rho 1.225)."""
+    qs = 0.5 * 1.225 * va * va * AREA
+    c = coefficients(alpha, beta, omega[0] * SPAN / (2 * va), omega[1] * CHORD / (2 * va),
+                     omega[2] * SPAN / (2 * va), *delta)
+    moment = qs * np.array([SPAN * c[3], CHORD * c[4], SPAN * c[5]])
+    return np.linalg.solve(INERTIA, moment - np.cross(omega, INERTIA @ omega))
+
+
+def test_allocation_gives_the_wanted_angular_acceleration() -> None:
+    omega, va, alpha, beta = np.array([0.2, -0.1, 0.3]), 30.0, 0.08, 0.03
+    wanted = np.array([1.0, -0.5, 0.4])
+    delta, achieved = allocate(wanted, omega, va, 1.225, alpha, beta)
+    assert np.all(np.abs(delta) < SURFACE_LIMITS)
+    np.testing.assert_allclose(achieved, wanted, atol=1e-9)
+    np.testing.assert_allclose(_angular_acceleration(delta, omega, va, alpha, beta), wanted,
+                               atol=1e-9)
+
+
+def test_saturated_allocation_reports_what_the_surfaces_can_do() -> None:
+    omega, va, alpha, beta = np.zeros(3), 30.0, 0.05, 0.0
+    delta, achieved = allocate(np.array([60.0, 0.0, 0.0]), omega, va, 1.225, alpha, beta)
+    assert abs(delta[0]) == pytest.approx(SURFACE_LIMITS[0])
+    np.testing.assert_allclose(achieved, _angular_acceleration(delta, omega, va, alpha, beta),
+                               atol=1e-9)
+    assert achieved[0] < 60.0  # the shortfall is what pseudo-control hedging removes
+
+
+# -- winch ------------------------------------------------------------------------------------
+def test_winch_compensates_the_load_and_bounds_the_acceleration() -> None:
+    r = 0.1
+    winch = WinchForceControl(kp=0.03, ki=0.01, torque_limit=400.0, drum_radius=r)
+    # on the set point: only the load and friction compensation, the drum does not accelerate
+    tau = winch.torque(0.01, 1600.0, 1600.0, 4.0, -5.0)
+    assert tau == pytest.approx(-r * 1600.0 + FRICTION * 4.0 / r)
+    # a large error: the PI part is held at the torque of the acceleration limit
+    tau = winch.torque(0.01, 3000.0, 1600.0, 4.0, -5.0)
+    pi = tau + r * 3000.0 - FRICTION * 4.0 / r
+    assert pi == pytest.approx(DRUM_INERTIA * ACCEL_LIMIT / r)
+    integral = winch.integral
+    winch.torque(0.01, 3000.0, 1600.0, 4.0, -5.0)
+    assert winch.integral == integral  # anti-windup: frozen while bounded
+
+
+def test_winch_reel_speed_floor_stops_reeling_in() -> None:
+    winch = WinchForceControl(kp=0.03, ki=0.01, torque_limit=400.0, drum_radius=0.1)
+    # tension far below the set point would reel in; at the floor the drum accelerates out
+    tau = winch.torque(0.01, 100.0, 1600.0, -6.0, -5.0)
+    pi = tau + 0.1 * 100.0 - FRICTION * -6.0 / 0.1
+    assert pi > 0.0
+
+
+# -- state machine ----------------------------------------------------------------------------
+def test_retraction_is_triggered_at_the_turn_point_when_the_next_half_eight_would_overrun(
+) -> None:
+    c = PumpingCycleController()
+    c.tether_length_max = 750.0
+    c.initialize()
+    c.flight_mode = TRACTION
+    c._p[:] = (400.0, 0.0, -300.0)
+    point = math.pi / 2 if c.path_direction > 0 else 1.5 * math.pi
+    before, after = point - 0.01 * c.path_direction, point + 0.01 * c.path_direction
+
+    def cross(length: float) -> None:
+        c.tether_length, c.path_s = length, after
+        c._check_retraction(before)
+
+    cross(600.0)  # first pass: nothing to predict from
+    assert c.flight_mode == TRACTION
+    c.path_s = 0.0
+    c._check_retraction(6.0)  # away from the turn points: nothing happens
+    assert c.flight_mode == TRACTION
+    cross(700.0)  # 700 + the last increment of 100 m >= 750 m
+    assert c.flight_mode == RETRACTION and c._trigger_s == point
+
+
+def test_length_limit_between_the_turn_points_waits_for_the_next_one() -> None:
+    c = PumpingCycleController()
+    c.initialize()
+    c.flight_mode, c.tether_length, c.path_s = TRACTION, c.tether_length_max + 1.0, 0.3
+    c._check_retraction(0.31)
+    assert c.flight_mode == TO_RETRACTION
+
+
+def test_nominal_start_is_the_controllers_re_entry_waypoint() -> None:
+    """nominal.yaml's initial state follows from the controller's path parameters."""
+    scenario = load_scenario("nominal")
+    aircraft = scenario.components["aircraft"].parameters
+    c = PumpingCycleController()
+    c.initialize()
+    waypoint = c._waypoint_o()
+    start = np.array([aircraft[f"position0_O_{a}"] for a in "xyz"])
+    np.testing.assert_allclose(start, waypoint, atol=1e-3)
+    assert scenario.components["tether_winch"].parameters["length0"] == pytest.approx(
+        np.linalg.norm(waypoint), abs=1e-3)
+    # flying along the path in its direction of travel
+    r = c.tether_length_min
+    _, t, _ = path_w(c._trigger_s, c.path_height / r, c.path_width / r, c.phi_0)
+    along = c.path_direction * rotation_wo(c.wind_direction).T @ (t / np.linalg.norm(t))
+    velocity = np.array([aircraft[f"velocity0_O_{a}"] for a in "xyz"])
+    np.testing.assert_allclose(velocity / np.linalg.norm(velocity), along, atol=1e-4)
+    roll_pitch_yaw = rotation(*euler_to_quat(0.0, aircraft["pitch0"], aircraft["yaw0"]))
+    nose = np.array(roll_pitch_yaw[0::3])  # x_B in O
+    assert nose @ along > 0.9
+
+
+# -- closed loop through FMI -----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def cycle(fmu_dir: Path) -> RunResult:
+    return System(load_scenario("nominal"), fmu_dir).run()
+
+
+def test_one_nominal_pumping_cycle(cycle: RunResult) -> None:
+    s = cycle.summary
+    assert s["status"] == "ok", s["error"]
+    assert s["cycles_completed"] == 1 and not s["crashed"]
+    (first,) = s["cycles"]
+    assert 100.0 <= first["duration_s"] <= 200.0
+    assert 2000.0 <= first["mean_power_W"] <= 6000.0
+    assert first["traction_duration_s"] > 0 and first["retraction_duration_s"] > 0
+    assert first["rms_force_error_traction_N"] <= 0.08 * 1600.0
+    assert s["min_airspeed_m_s"] >= 10.0 and s["min_altitude_m"] >= 30.0
+    assert not s["upset"]
+    modes = cycle.signal("controller.flight_mode").astype(int)
+    sequence = [int(m) for i, m in enumerate(modes) if i == 0 or m != modes[i - 1]]
+    assert sequence in ([4, 1, 3, 4], [4, 1, 2, 3, 4])
+    assert np.all(np.isfinite(cycle.data))
+
+
+def test_avoidance_drops_the_tension_keeps_the_path_and_resumes_traction(fmu_dir: Path,
+                                                                          cycle: RunResult
+                                                                          ) -> None:
+    """A flag forced for 0.5 s in mid-traction (paper step C)."""
+    modes, t = cycle.signal("controller.flight_mode"), cycle.time
+    traction = t[modes == TRACTION]
+    start = round(float(traction[0] + 0.4 * (traction[-1] - traction[0])), 1)
+    overrides = ["stop_time=" + str(start + 12.0), "logging.interval=0.01",
+                 f"components.monitor.parameters.forced_start={start}",
+                 f"components.monitor.parameters.forced_stop={start + 0.5}"]
+    run = System(load_scenario("default", overrides), fmu_dir).run()
+    assert run.summary["status"] == "ok", run.summary["error"]
+    t = run.time
+    force = run.signal("tether_winch.force_ground")
+    error = run.signal("controller.path_error")
+    force_set = run.signal("controller.tether_force_set")
+    window = (t >= start) & (t <= start + 1.5)
+    assert force[window].min() < 200.0
+    back = t[(t > start) & (force_set > 0.9 * 1600.0)]
+    assert back.size and back[0] < start + 8.0  # the traction set point returns
+    manoeuvre = (t >= start) & (t <= back[0])
+    assert np.abs(error[manoeuvre]).max() <= 15.0
+    assert run.signal("controller.flight_mode")[t <= back[0]][-1] == TRACTION
