@@ -105,6 +105,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="failure threshold of g (default: 2000 N, or the problem's)")
     _set_arg(p)
     _fmu_dir_arg(p)
+
+    p = sub.add_parser("mc", help="Monte Carlo campaign: a scenario over many seeds",
+                       description="Run the scenario once per seed in local worker processes, "
+                                   "append each summary to DIR/runs.jsonl and write the "
+                                   "per-cycle statistics to DIR/campaign.json; running again "
+                                   "continues with the seeds not yet recorded.")
+    p.add_argument("scenario", help="built-in scenario name or YAML file")
+    p.add_argument("--out", type=Path, required=True, help="campaign directory")
+    p.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
+    p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    _set_arg(p)
+    _fmu_dir_arg(p)
     return parser
 
 
@@ -177,6 +190,14 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             print(json.dumps({k: v for k, v in summary.items() if k != "levels"}, indent=1))
             return 0
+        if args.command == "mc":
+            from kiteguard.analysis.campaign import run_campaign
+
+            fmu_dir = str(args.fmu_dir) if args.fmu_dir else None
+            stats = run_campaign(args.scenario, args.out, args.seeds, args.first_seed,
+                                 args.workers, args.overrides, fmu_dir, progress=True)
+            print(json.dumps(stats, indent=1))
+            return 0 if not stats["failed_runs"] else 1
     except ScenarioError as exc:
         return _problems_exit(exc)
     return 2

@@ -1,0 +1,49 @@
+"""Monte Carlo campaigns: statistics of known summaries, and a real resumable campaign."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kiteguard.analysis.campaign import run_campaign, statistics
+
+
+def _cycle(power: float, peak: float) -> dict[str, float]:
+    return {"mean_power_W": power, "duration_s": 150.0, "max_tether_force_N": peak,
+            "rms_force_error_traction_N": 50.0, "rms_path_error_traction_m": 5.0}
+
+
+def test_statistics_pool_the_cycles_of_all_runs() -> None:
+    runs = [{"seed": 0, "status": "ok", "cycles_completed": 2, "mean_cycle_power_W": 3000.0,
+             "cycles": [_cycle(2000.0, 1700.0), _cycle(4000.0, 2100.0)], "upset": True,
+             "min_airspeed_m_s": 18.0},
+            {"seed": 1, "status": "error", "crashed": True, "cycles_completed": 1,
+             "cycles": [_cycle(3000.0, 1800.0)], "min_airspeed_m_s": 9.0}]
+    s = statistics(runs)
+    assert s["runs"] == 2 and s["cycles"] == 3
+    assert s["failed_runs"] == [1] and s["crashed_runs"] == [1] and s["upset_runs"] == [0]
+    assert s["cycle_power_W"]["mean"] == pytest.approx(3000.0)
+    assert s["cycle_power_W"]["min"] == 2000.0 and s["cycle_power_W"]["max"] == 4000.0
+    assert s["run_mean_power_W"]["mean"] == pytest.approx(3000.0)  # one run reported it
+    assert s["cycles_above_rupture"] == 1
+    assert s["cycle_force_peak_q99_N"] == pytest.approx(np.quantile([1700, 2100, 1800], 0.99))
+    assert s["min_airspeed_m_s"]["min"] == 9.0
+
+
+def test_campaign_records_every_seed_and_resumes(tmp_path: Path, fmu_dir: Path) -> None:
+    args = ("default", tmp_path, 2, 5, 1, ["stop_time=1.0"], str(fmu_dir))
+    stats = run_campaign(*args)
+    seeds = [json.loads(line)["seed"] for line in (tmp_path / "runs.jsonl").read_text()
+             .splitlines()]
+    assert sorted(seeds) == [5, 6] and stats["runs"] == 2 and stats["failed_runs"] == []
+    # more seeds with the same settings are refused; the same settings add nothing
+    with pytest.raises(ValueError, match="other settings"):
+        run_campaign("default", tmp_path, 3, 5, 1, ["stop_time=1.0"], str(fmu_dir))
+    again = run_campaign(*args)
+    assert again == stats
+    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 2
+    written = json.loads((tmp_path / "campaign.json").read_text())
+    assert written["runs"] == 2 and written["scenario"] == "default"
