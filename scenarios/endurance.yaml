@@ -2,7 +2,7 @@
 # start of nominal.yaml: same aircraft, controller, wind and initial state.
 name: endurance
 description: ten consecutive pumping cycles of the AP2 in moderate turbulence
-stop_time: 1400.0
+stop_time: 1600.0
 step_size: 0.01
 noise:
   seed: 1

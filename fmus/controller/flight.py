@@ -104,12 +104,14 @@ class ReferenceModel:
     """Second-order reference model x'' = w^2 (set - x) - 2 w x' (critically damped).
 
     ``hedge`` (an acceleration the aircraft could not deliver) is subtracted
-    from x'' (pseudo-control hedging). Exact discretisation is not needed at
+    from x'' and the rate is held within +-``max_rate`` (pseudo-control hedging
+    of the surface and body-rate limits: the reference does not run ahead of
+    what the aircraft can follow). Exact discretisation is not needed at
     w h << 1; semi-implicit Euler.
     """
 
-    def __init__(self, bandwidth: float) -> None:
-        self.bandwidth = bandwidth
+    def __init__(self, bandwidth: float, max_rate: float = math.inf) -> None:
+        self.bandwidth, self.max_rate = bandwidth, max_rate
         self.value = self.rate = 0.0
 
     def reset(self, value: float, rate: float = 0.0) -> None:
@@ -119,6 +121,6 @@ class ReferenceModel:
         """Advance by h; return value, rate and acceleration."""
         w = self.bandwidth
         accel = w * w * (setpoint - self.value) - 2.0 * w * self.rate - hedge
-        self.rate += h * accel
+        self.rate = min(max(self.rate + h * accel, -self.max_rate), self.max_rate)
         self.value += h * self.rate
         return self.value, self.rate, accel

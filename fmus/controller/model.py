@@ -12,7 +12,8 @@ Cascade, outer to inner, each loop several times faster than the one around it:
    retraction (the tether length limit was reached between the trigger
    points: wait for the next), 3 retraction (straight glide path from the
    trigger point to the re-entry waypoint at phi_0 and the minimum length,
-   winch reeling in at the retraction force). Retraction is triggered at
+   winch reeling in at the retraction force; it ends at the waypoint or at the
+   minimum tether length, whichever comes first). Retraction is triggered at
    s = pi/2 or 3 pi/2 once the tether is at its maximum length or would
    overrun it by the increment of the previous half figure of eight (paper).
    ``cycle_count`` rises at each end of retraction.
@@ -120,15 +121,18 @@ class PumpingCycleController:
         Parameter("k_attitude", 4.0, "1/s", "attitude error gain"),
         Parameter("k_beta", 2.0, "1/s", "sideslip gain"),
         Parameter("rate_limit", 50.0 * DEG, "rad/s", "body-rate command limit"),
+        Parameter("bank_rate_limit", 30.0 * DEG, "rad/s", "rate limit of the bank reference "
+                  "(below the body-rate limit, so the roll can follow it)"),
         Parameter("k_rate", 15.0, "1/s", "rate-loop gain"),
         # winch
         Parameter("kp", 0.03, "m", "winch: torque per N of ground force error"),
         Parameter("ki", 0.01, "m/s", "winch: integral gain on the ground force error"),
         Parameter("reel_speed_min_traction", -5.0, "m/s", "winch: reel-speed floor in "
-                  "traction (and whenever the tether is shorter than tether_length_floor)"),
+                  "traction"),
         Parameter("reel_speed_min_transition", -5.0, "m/s", "winch: reel-speed floor in the "
                   "transition to traction (reeling in keeps the tension while the path rotates)"),
-        Parameter("tether_length_floor", 200.0, "m", "winch: no reeling in below this length"),
+        Parameter("tether_length_floor", 200.0, "m", "winch: no reeling in below this length "
+                  "(floor 0 m/s in every mode)"),
         Parameter("torque_limit", 400.0, "N.m", "drum torque limit"),
         Parameter("drum_radius", 0.1, "m", "winch drum radius (must match the winch)"),
         Parameter("initial_mode", LAUNCH, "1", "flight mode at t = 0 (0 launch, 4 transition "
@@ -161,7 +165,7 @@ class PumpingCycleController:
         self._rotation = PathRotation(self.phi_0, self.phi_set, self.omega_0r)
         self._m_wo = rotation_wo(self.wind_direction)
         self._winch = WinchForceControl(self.kp, self.ki, self.torque_limit, self.drum_radius)
-        self._mu_model = ReferenceModel(self.omega_attitude)
+        self._mu_model = ReferenceModel(self.omega_attitude, self.bank_rate_limit)
         self._alpha_model = ReferenceModel(self.omega_attitude)
         self._hedge = np.zeros(3)
         self._airspeed_filtered = self.airspeed
@@ -229,8 +233,9 @@ class PumpingCycleController:
         nu_gamma = gamma_dot + self.k_gamma * (gamma_ref - gamma)
         self._path_loop(h, nu_chi, nu_gamma, chi, gamma)
         self._attitude_and_rates(h)
-        if self.flight_mode in (TRACTION, TO_RETRACTION) \
-                or self.tether_length < self.tether_length_floor:
+        if self.tether_length < self.tether_length_floor:
+            floor = 0.0
+        elif self.flight_mode in (TRACTION, TO_RETRACTION):
             floor = self.reel_speed_min_traction
         elif self.flight_mode == TO_TRACTION:
             floor = self.reel_speed_min_transition
@@ -246,7 +251,8 @@ class PumpingCycleController:
         if mode == LAUNCH or mode == RETRACTION:
             u, self.path_error, progress = line_direction(self._p, self._line_start,
                                                           self._line_end, self.lookahead_line)
-            if progress >= 1.0:
+            if progress >= 1.0 or (mode == RETRACTION
+                                   and self.tether_length <= self.tether_length_min):
                 self._enter(TO_TRACTION)
             return u, np.zeros(3)
         r = math.sqrt(p_w @ p_w)
