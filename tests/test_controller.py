@@ -288,3 +288,28 @@ def test_avoidance_drops_the_tension_keeps_the_path_and_resumes_traction(fmu_dir
     manoeuvre = (t >= start) & (t <= back[0])
     assert np.abs(error[manoeuvre]).max() <= 15.0
     assert run.signal("controller.flight_mode")[t <= back[0]][-1] == TRACTION
+
+
+def test_launch_flies_to_the_re_entry_waypoint_under_power(fmu_dir: Path) -> None:
+    """Mode 0: propeller on, straight line from the start to the waypoint, then the transition."""
+    start = (200.0, 0.0, -120.0)
+    overrides = ["stop_time=30", "components.controller.parameters.initial_mode=0",
+                 "components.aircraft.parameters.velocity0_O_x=-10.0",
+                 "components.aircraft.parameters.velocity0_O_y=0.0",
+                 "components.aircraft.parameters.velocity0_O_z=0.0",
+                 "components.aircraft.parameters.pitch0=0.1",
+                 f"components.tether_winch.parameters.length0={math.hypot(start[0], start[2])}"]
+    overrides += [f"components.aircraft.parameters.position0_O_{a}={v}"
+                  for a, v in zip("xyz", start, strict=True)]
+    run = System(load_scenario("default", overrides), fmu_dir).run()
+    assert run.summary["status"] == "ok", run.summary["error"]
+    modes = run.signal("controller.flight_mode")
+    throttle = run.signal("controller.throttle_cmd")
+    assert modes[0] == 0 and modes[-1] == 4 and set(np.unique(modes)) == {0.0, 4.0}
+    assert np.all(throttle[modes == 0] == 1.0) and np.all(throttle[modes == 4] == 0.0)
+    c = PumpingCycleController()
+    c.initialize()
+    arrival = np.argmax(modes == 4)
+    position = np.array([run.signal(f"aircraft.position_O_{a}")[arrival] for a in "xyz"])
+    assert np.linalg.norm(position - c._waypoint_o()) < 30.0  # 256 m away at the start
+    assert run.summary["min_airspeed_m_s"] > 15.0
