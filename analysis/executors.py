@@ -17,6 +17,7 @@ gets status error with the message; it is never given a ``g``.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import multiprocessing
 import threading
@@ -24,6 +25,7 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -44,13 +46,19 @@ class AWEModel:
     """g(u) = max over the run of a logged signal (default: the ground tether force, N).
 
     ``u`` has d = 3 * samples_needed(stop_time) entries; theta = ``u.reshape(-1, 3)``
-    (10 Hz samples of eta_u, eta_v, eta_w).
+    (10 Hz samples of eta_u, eta_v, eta_w). With ``keep_csv`` "all" every run, with
+    "failures" every run at or above ``threshold`` (and every failed simulation, up to
+    its failure) writes its CSV to ``csv_dir`` as :func:`csv_name` (the folder must be
+    reachable from every worker).
     """
 
     scenario: str
     overrides: tuple[str, ...] = ()
     fmu_dir: str | None = None
     signal: str = FORCE_SIGNAL
+    keep_csv: str = "none"  # which runs write their CSV to csv_dir: none, failures or all
+    csv_dir: str | None = None
+    threshold: float = math.inf  # g at or above it is a failure (for keep_csv "failures")
 
     @property
     def dimension(self) -> int:
@@ -62,18 +70,29 @@ class AWEModel:
 
     def build(self) -> Callable[[np.ndarray], float]:
         """Load the scenario and its FMUs once; return the per-sample g."""
-        from kiteguard.orchestrator.master import System
+        from kiteguard.orchestrator.master import System, write_csv
         from kiteguard.orchestrator.scenario import load_scenario
 
         system = System(load_scenario(self.scenario, list(self.overrides)), self.fmu_dir)
 
         def g(u: np.ndarray) -> float:
             result = system.run(theta=np.asarray(u, dtype=float).reshape(-1, 3))
-            if result.summary["status"] != "ok":
+            ok = result.summary["status"] == "ok"
+            value = float(np.max(result.signal(self.signal))) if ok else math.nan
+            if self.keep_csv == "all" or (self.keep_csv == "failures"
+                                          and not (ok and value < self.threshold)):
+                write_csv(result, Path(str(self.csv_dir)) / csv_name(u))
+            if not ok:
                 raise RuntimeError(f"simulation failed: {result.summary['error']}")
-            return float(np.max(result.signal(self.signal)))
+            return value
 
         return g
+
+
+def csv_name(u: np.ndarray) -> str:
+    """File name of a sample's kept CSV: a hash of its theta, so any process can find it."""
+    data = np.ascontiguousarray(u, dtype=np.float64).tobytes()
+    return hashlib.sha256(data).hexdigest()[:16] + ".csv"
 
 
 @dataclass(frozen=True)

@@ -124,7 +124,7 @@ class RunStore:
             def record(j: int, value: float, error: str | None) -> None:
                 i = int(rows[j])
                 g[i], errors[i] = (math.nan if error else value), error
-                self._write(ids, b, i, g[i], error)
+                self._write(ids, b, i, g[i], error, self._kept_csv(u[i]))
                 if on_result is not None:
                     on_result(i, g[i], error)
 
@@ -134,12 +134,21 @@ class RunStore:
                     record(j, float(sub.g[j]), sub.errors[j])
         return Batch(g, errors)
 
-    def _write(self, ids: SampleIds, batch: int, row: int, g: float, error: str | None) -> None:
+    def _kept_csv(self, u: np.ndarray) -> str | None:
+        """Path (relative to the run directory) of the sample's CSV if its run kept one."""
+        from .executors import csv_name
+
+        path = self.out / CSV_DIR / csv_name(u)
+        return str(path.relative_to(self.out)) if path.is_file() else None
+
+    def _write(self, ids: SampleIds, batch: int, row: int, g: float, error: str | None,
+               csv: str | None) -> None:
         key = ids.first_id + row
         rec = {"id": key, "level": ids.level, "chain": int(ids.chain[row]), "step": ids.step,
                "parent": int(ids.parent[row]), "origin": int(ids.origin[row]),
                "seed": self.settings.get("seed"), "batch": batch, "row": row,
-               "g": _json_float(g), "status": "error" if error else "ok", "error": error}
+               "g": _json_float(g), "status": "error" if error else "ok", "error": error,
+               "csv": csv}
         self._log.write(json.dumps(rec) + "\n")
         self._log.flush()
         self.done[key] = (g, error)
@@ -215,13 +224,16 @@ def run_study(out: Path, limit_state: LimitState, dimension: int, threshold: flo
 
 
 SETTINGS_KEYS = ("n_per_level", "p_s", "seed", "max_levels", "adapt_every")
+CSV_DIR = "csv"  # run-directory folder of the kept result CSVs
+KEEP_CSV = ("none", "failures", "all")
 AWE_THRESHOLD = 2000.0  # N: tether rupture (paper Sec. results)
 
 
 def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str | None = None,
              resume: bool = False, seed: int | None = None, n_per_level: int | None = None,
              threshold: float | None = None, overrides: list[str] | None = None,
-             fmu_dir: Path | None = None, progress: bool = False) -> dict[str, Any]:
+             fmu_dir: Path | None = None, progress: bool = False,
+             keep_csv: str = "none") -> dict[str, Any]:
     """Subset simulation of a YAML file: an analytic problem (``problem:`` key) or a scenario.
 
     ``path`` may also name a built-in scenario (``default``, ...).
@@ -232,7 +244,9 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
     An analytic file holds ``problem`` and its parameters (e.g. ``dimension``,
     ``beta``) plus optional ``n_per_level``, ``p_s``, ``seed``, ``max_levels``,
     ``adapt_every``; it is evaluated in-process unless workers or a scheduler
-    are given. Returns the summary written to ``out/summary.json``.
+    are given. ``keep_csv`` (scenarios: none, failures or all) chooses which runs keep
+    their result CSV in ``out/csv`` (step B trains on them; the record names the file).
+    Returns the summary written to ``out/summary.json``.
     """
     import yaml
 
@@ -259,12 +273,18 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
         local: LimitState | None = Vectorised(ref.g) if workers is None and not scheduler \
             else None
     else:
+        if keep_csv not in KEEP_CSV:
+            raise StudyError(f"keep_csv must be one of {', '.join(KEEP_CSV)}, got {keep_csv!r}")
+        g_star = AWE_THRESHOLD if threshold is None else threshold
         model = AWEModel(str(path), tuple(overrides or ()),
-                         str(fmu_dir) if fmu_dir is not None else None)
-        dimension, g_star = model.dimension, AWE_THRESHOLD if threshold is None else threshold
+                         str(fmu_dir) if fmu_dir is not None else None, keep_csv=keep_csv,
+                         csv_dir=str((Path(out) / CSV_DIR).resolve()), threshold=g_star)
+        if keep_csv != "none":
+            (Path(out) / CSV_DIR).mkdir(parents=True, exist_ok=True)
+        dimension = model.dimension
         problem = {"kind": "scenario", "file": str(Path(path).resolve()),
                    "overrides": list(overrides or ()), "signal": model.signal,
-                   "theta_layout": "theta = u.reshape(-1, 3)"}
+                   "theta_layout": "theta = u.reshape(-1, 3)", "keep_csv": keep_csv}
         local = None
     settings = {"n_per_level": n_per_level or options.get("n_per_level", 1000),
                 "p_s": options.get("p_s", 0.1), "max_levels": options.get("max_levels", 20),

@@ -191,7 +191,9 @@ def level_cov(p: float, n: int, gamma: float) -> float:
     """Au & Beck c.o.v. of a level's estimate ``p`` from ``n`` samples with correlation factor."""
     if p <= 0.0:
         return math.inf
-    return math.sqrt((1.0 - p) / (n * p) * (1.0 + gamma))
+    # gamma estimated from few short chains can come out below -1, where the variance
+    # factor 1 + gamma would be negative: it is held at 0
+    return math.sqrt((1.0 - p) / (n * p) * max(1.0 + gamma, 0.0))
 
 
 def chain_gamma(indicator: np.ndarray) -> float:

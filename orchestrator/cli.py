@@ -103,6 +103,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="samples per level (default: file or 1000)")
     p.add_argument("--threshold", type=float, default=None,
                    help="failure threshold of g (default: 2000 N, or the problem's)")
+    p.add_argument("--keep-csv", choices=("none", "failures", "all"), default="none",
+                   help="scenarios: which runs keep their result CSV in DIR/csv (default none; "
+                        "step B needs failures and nominal runs: all)")
     _set_arg(p)
     _fmu_dir_arg(p)
 
@@ -184,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 summary = run_file(args.file, args.out, args.workers, args.scheduler,
                                    args.resume, args.seed, args.n_per_level, args.threshold,
-                                   args.overrides, args.fmu_dir, progress=True)
+                                   args.overrides, args.fmu_dir, progress=True,
+                                   keep_csv=args.keep_csv)
             except StudyError as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2

@@ -71,6 +71,7 @@ def test_cov_formula_known_gamma() -> None:
     # a fully correlated chain of length L is worth one sample: delta as for N / L samples
     p = const.mean()
     assert level_cov(p, 1000, 9.0) == pytest.approx(math.sqrt((1 - p) / (100 * p)))
+    assert level_cov(p, 10, -1.5) == 0.0  # a gamma estimate below -1 from tiny chains
 
 
 def test_chain_layout_hand_example() -> None:
@@ -297,3 +298,33 @@ def test_ss_command_runs_a_builtin_scenario_by_name(tmp_path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_evaluations"] == 10 and summary["p_f"] > 0.1
     assert main(["ss", "no_such_scenario", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_ss_keeps_the_csvs_the_setting_asks_for(tmp_path) -> None:
+    """--keep-csv all: every run's CSV, named in its record, with g its max tension;
+    --keep-csv failures: exactly the runs at or above the threshold."""
+    import json
+
+    from kiteguard.orchestrator.cli import main
+
+    def study(name: str, *extra: str) -> tuple[Path, list[dict]]:
+        out = tmp_path / name
+        assert main(["ss", "default", "--out", str(out), "--workers", "1", "--n-per-level",
+                     "10", "--set", "stop_time=1.0", *extra]) == 0
+        records = [json.loads(line) for line in (out / "records.jsonl").read_text()
+                   .splitlines()]
+        return out, records
+
+    out, records = study("all", "--keep-csv", "all", "--threshold", "1.0")  # all fail
+    level0 = [r for r in records if r["level"] == 0]
+    assert len(level0) == 10 and all(r["csv"] for r in level0)
+    for r in level0:
+        data = np.genfromtxt(out / r["csv"], delimiter=",", names=True, deletechars="")
+        assert data["tether_winch.force_ground"].max() == r["g"]
+    threshold = float(np.median([r["g"] for r in level0]))
+    out, records = study("failures", "--keep-csv", "failures", "--threshold", str(threshold))
+    level0 = [r for r in records if r["level"] == 0]
+    assert [bool(r["csv"]) for r in level0] == [r["g"] >= threshold for r in level0]
+    assert len(list((out / "csv").glob("*.csv"))) == sum(r["g"] >= threshold for r in level0)
+    _, records = study("none")
+    assert not any(r["csv"] for r in records)
