@@ -46,7 +46,7 @@ def test_on_the_path_the_guidance_flies_along_the_tangent_with_the_path_curvatur
     s, r, speed = 0.7, 400.0, 30.0
     q, t, t2 = path_w(s, A, B, PHI)
     t_hat = t / np.linalg.norm(t)
-    u, du, error = traction_direction(q * r, t_hat * speed, 0.0, s, A, B, PHI, 0.1, 1.0)
+    u, du, error = traction_direction(q * r, t_hat * speed, 0.0, q, t, t2, 0.1, 1.0)
     assert abs(error) < 1e-9
     np.testing.assert_allclose(u, t_hat, atol=1e-9)
     # feed-forward: d u / dt = v kappa, kappa the curvature of r q(s) (finite differences)
@@ -58,7 +58,8 @@ def test_on_the_path_the_guidance_flies_along_the_tangent_with_the_path_curvatur
     kappa = (unit_tangent(s + ds) - unit_tangent(s - ds)) / (2 * ds) / arc_rate
     np.testing.assert_allclose(du, kappa * speed, rtol=1e-6, atol=1e-9)
     # the other direction of travel: reversed tangent, same curvature
-    u_back, du_back, _ = traction_direction(q * r, -t_hat * speed, 0.0, s, A, B, PHI, 0.1, -1.0)
+    u_back, du_back, _ = traction_direction(q * r, -t_hat * speed, 0.0, q, t, t2, 0.1,
+                                               -1.0)
     np.testing.assert_allclose(u_back, -t_hat, atol=1e-9)
     np.testing.assert_allclose(du_back, du, atol=1e-12)
 
@@ -70,7 +71,7 @@ def test_right_of_the_path_the_error_is_positive_and_the_guidance_steers_left() 
     right = np.cross(-q, t_hat)
     offset = 0.02  # rad, 8 m
     p = (q * math.cos(offset) + right * math.sin(offset)) * r
-    u, _, error = traction_direction(p, t_hat * 30.0, 0.0, s, A, B, PHI, 0.1, 1.0)
+    u, _, error = traction_direction(p, t_hat * 30.0, 0.0, *path_w(s, A, B, PHI), 0.1, 1.0)
     assert error == pytest.approx(offset * r, rel=1e-6)
     assert u @ right < 0.0  # back towards the path
     # intercept angle atan(delta / delta_0) in the tangential plane
@@ -81,7 +82,7 @@ def test_the_radial_velocity_wanted_is_the_reel_speed() -> None:
     s, r = 0.7, 400.0
     q, t, _ = path_w(s, A, B, PHI)
     t_hat = t / np.linalg.norm(t)
-    u, _, _ = traction_direction(q * r, t_hat * 30.0, 5.0, s, A, B, PHI, 0.1, 1.0)
+    u, _, _ = traction_direction(q * r, t_hat * 30.0, 5.0, *path_w(s, A, B, PHI), 0.1, 1.0)
     assert u @ q == pytest.approx(5.0 / math.hypot(30.0, 5.0), rel=1e-9)
 
 

@@ -30,8 +30,6 @@ import math
 import numpy as np
 from numba import njit
 
-from .path import path_w
-
 
 @njit(cache=True)
 def rotation_wo(direction: float) -> np.ndarray:
@@ -73,20 +71,20 @@ def rodrigues(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def traction_direction(p_w: np.ndarray, v_w: np.ndarray, v_radial: float, s: float, a: float,
-                       b: float, phi_r: float, lookahead: float, direction: float
+def traction_direction(p_w: np.ndarray, v_w: np.ndarray, v_radial: float, q: np.ndarray,
+                       t: np.ndarray, t2: np.ndarray, lookahead: float, direction: float
                        ) -> tuple[np.ndarray, np.ndarray, float]:
     """Desired flight direction u*, its feed-forward rate du/dt (both W) and the error e_p (m).
 
-    ``s`` is the parameter of the closest path point (:func:`.path.closest_s`),
-    ``a``, ``b`` the lemniscate's angles, ``lookahead`` delta_0 as an angle,
-    ``direction`` +1 to fly towards growing s, -1 towards falling s, ``v_radial``
-    the radial speed wanted (the reel speed: the sphere moves with the tether).
-    e_p is the signed great-circle distance to the path, positive right of it.
+    ``q``, ``t``, ``t2`` are the closest path point (:func:`.path.closest_s`) on
+    the unit sphere, the tangent and its derivative there (:func:`.path.path_w`),
+    ``lookahead`` delta_0 as an angle, ``direction`` +1 to fly towards growing
+    s, -1 towards falling s, ``v_radial`` the radial speed wanted (the reel
+    speed: the sphere moves with the tether). e_p is the signed great-circle
+    distance to the path, positive right of it.
     """
     r = np.linalg.norm(p_w)
     p_hat = p_w / r
-    q, t, t2 = path_w(s, a, b, phi_r)
     t_hat = direction * t / np.linalg.norm(t)
     right = np.cross(-q, t_hat)  # y_C: right of the direction of travel, tangent to the sphere
     delta = math.acos(min(max(p_hat @ q, -1.0), 1.0))

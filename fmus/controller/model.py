@@ -257,13 +257,12 @@ class PumpingCycleController:
             return u, np.zeros(3)
         r = math.sqrt(p_w @ p_w)
         a, b = self.path_height / r, self.path_width / r
-        phi_r = self.path_elevation = self._rotation.phi_r
+        phi_r = self._rotation.phi_r
         previous = self.path_s
         self.path_s, _ = closest_s(p_w, previous, a, b, phi_r)
-        q, _, _ = path_w(self.path_s, a, b, phi_r)
+        q, t, t2 = path_w(self.path_s, a, b, phi_r)
         self.path_elevation = self._rotation.step(h, elevation_gap(p_w, q))
-        u_w, du_w, self.path_error = traction_direction(p_w, v_w, self.reel_speed, self.path_s,
-                                                        a, b, phi_r,
+        u_w, du_w, self.path_error = traction_direction(p_w, v_w, self.reel_speed, q, t, t2,
                                                         self.lookahead / r,
                                                         float(self.path_direction))
         if mode == TO_TRACTION and self._rotation_progress() >= self.transition_end:
