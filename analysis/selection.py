@@ -9,11 +9,9 @@
   (figures in design/analysis.md).
 - :func:`forward_select`: greedy forward selection, stratified 10-fold CV,
   mean Matthews correlation coefficient, stop when the relative MCC gain of
-  the best candidate is below 1e-4 (paper; Fulcher 2014). SMOTE sits inside
-  an imblearn Pipeline, so it only ever resamples the training folds.
-- :func:`surrogate_pipeline`: the fast classifier used inside the selection
-  loop (Mahalanobis SMOTE -> standardise -> linear SVM, ``LinearSVC``); the
-  final RBF SVM is trained separately on the selected features.
+  the best candidate is below 1e-4 (paper; Fulcher 2014).
+  Candidates are scored by the fast linear surrogate of :mod:`.surrogate`
+  on folds SMOTE-balanced once; SMOTE only ever sees training rows.
 - :func:`rbf_pipeline`: an RBF SVM for the ~1e6 balanced windows, where exact
   ``SVC`` (n^2 or worse) is impractical: a Nystroem map of the Gaussian
   kernel plus ``LinearSVC``. Below a few 1e4 samples exact ``SVC`` is faster.
@@ -27,12 +25,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from imblearn.over_sampling import SMOTE
 from imblearn.pipeline import Pipeline
+from joblib import Parallel, delayed
 from scipy.linalg import solve_triangular
 from sklearn.kernel_approximation import Nystroem
 from sklearn.metrics import make_scorer, matthews_corrcoef
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, cross_val_score
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import LinearSVC
+
+from .surrogate import balance_fold, cv_candidate_mcc
 
 MCC = make_scorer(matthews_corrcoef)
 
@@ -80,16 +81,6 @@ class MahalanobisSMOTE(SMOTE):
         z_res, y_res = super()._fit_resample(z, y)
         synthetic = z_res[len(X):] @ chol.T
         return np.vstack([X, synthetic]), y_res
-
-
-def surrogate_pipeline(seed: int = 0, k_neighbors: int = 5, ridge: float = 1e-9,
-                       C: float = 1.0) -> Pipeline:
-    """Mahalanobis SMOTE -> StandardScaler -> LinearSVC (primal): the in-loop classifier."""
-    return Pipeline([
-        ("smote", MahalanobisSMOTE(random_state=seed, k_neighbors=k_neighbors, ridge=ridge)),
-        ("scale", StandardScaler()),
-        ("clf", LinearSVC(C=C, dual=False)),
-    ])
 
 
 def rbf_pipeline(seed: int = 0, gamma: float | None = None, n_components: int = 1000,
@@ -161,34 +152,42 @@ def relative_gain(prev: float, new: float) -> float:
     return (new - prev) / abs(prev) if prev != 0 else new - prev
 
 
-def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str],
-                   make_pipeline: Callable[[], Pipeline] = surrogate_pipeline,
-                   n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
-                   seed: int = 0, groups: np.ndarray | None = None,
-                   n_jobs: int | None = None) -> Selection:
+def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str], *,
+                   sampler: SMOTE | None = None, alpha: float = 1.0, n_splits: int = 10,
+                   rel_tol: float = 1e-4, max_features: int | None = None, seed: int = 0,
+                   groups: np.ndarray | None = None, n_jobs: int | None = None) -> Selection:
     """Greedy forward selection by CV mean MCC with the paper's relative-gain stop.
 
     Each step tries every remaining feature added to the selected ones and
     keeps the best; it stops before adding a feature whose relative gain
     (m_k - m_{k-1}) / |m_{k-1}| is below ``rel_tol``, or at ``max_features``.
+    Candidates are scored by :mod:`.surrogate` (ridge direction, MCC-optimal
+    threshold) on folds balanced once by ``sampler`` (default:
+    :class:`MahalanobisSMOTE` with ``seed``); ``n_jobs`` threads balance the
+    folds and score the candidates.
     """
-    X = np.asarray(X, dtype=float)
+    X = np.asfortranarray(X, dtype=float)  # contiguous columns: one is added per candidate
     y = np.asarray(y)
     if X.shape[1] != len(names):
         raise ValueError(f"{X.shape[1]} columns but {len(names)} names")
-    splits = cv_splits(y, n_splits, seed, groups)
-    result = Selection()
-    remaining = list(range(X.shape[1]))
-    limit = X.shape[1] if max_features is None else min(max_features, X.shape[1])
-    while remaining and len(result.history) < limit:
-        chosen = result.indices
-        scores = [cv_mcc(make_pipeline, X[:, chosen + [j]], y, splits, n_jobs)
-                  for j in remaining]
-        best = int(np.argmax(scores))
-        step = Step(names[remaining[best]], remaining[best], scores[best])
-        if result.history and relative_gain(result.history[-1].mcc, step.mcc) < rel_tol:
-            result.rejected = step
-            break
-        result.history.append(step)
-        remaining.pop(best)
+    if sampler is None:
+        sampler = MahalanobisSMOTE(random_state=seed, ridge=1e-9)
+    with Parallel(n_jobs=n_jobs, prefer="threads") as parallel:
+        folds = parallel(delayed(balance_fold)(X, y, train, test, sampler)
+                         for train, test in cv_splits(y, n_splits, seed, groups))
+        result = Selection()
+        remaining = list(range(X.shape[1]))
+        limit = X.shape[1] if max_features is None else min(max_features, X.shape[1])
+        while remaining and len(result.history) < limit:
+            chosen = result.indices
+            x_chosen = np.asfortranarray(X[:, chosen])
+            scores = parallel(delayed(cv_candidate_mcc)(folds, X, y, x_chosen, chosen, j, alpha)
+                              for j in remaining)
+            best = int(np.argmax(scores))
+            step = Step(names[remaining[best]], remaining[best], float(scores[best]))
+            if result.history and relative_gain(result.history[-1].mcc, step.mcc) < rel_tol:
+                result.rejected = step
+                break
+            result.history.append(step)
+            remaining.pop(best)
     return result

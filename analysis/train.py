@@ -2,11 +2,11 @@
 
 Pipeline: window features (``fmus/monitor/features.py``, the code the
 monitor runs online) -> a stratified hold-out split (by run when runs are
-known) -> greedy forward selection with the fast surrogate
-(:func:`~kiteguard.analysis.selection.surrogate_pipeline`: Mahalanobis SMOTE
--> StandardScaler -> LinearSVC; stratified 10-fold CV, folds grouped by run
-when runs are known, mean MCC, relative-gain stop) -> the final predictor on
-the selected features.
+known) -> greedy forward selection
+(:func:`~kiteguard.analysis.selection.forward_select`: stratified 10-fold CV,
+folds grouped by run when runs are known, each training fold balanced once by
+Mahalanobis SMOTE, a ridge least-squares classifier per candidate, mean MCC,
+relative-gain stop) -> the final predictor on the selected features.
 
 The final model is :func:`~kiteguard.analysis.selection.rbf_pipeline`:
 Mahalanobis SMOTE -> StandardScaler -> Nystroem map of the RBF kernel ->
@@ -15,7 +15,9 @@ because its fit time grows about linearly with the balanced vectors (n^1.1)
 where exact ``SVC`` grows as n^1.8-n^3 with the number of support vectors,
 at the same hold-out MCC (tests/benchmarks/bench_svm_scale.py). Its memory is
 ~24 B per vector and component (Nystroem features plus liblinear's copy):
-~27 GB for the paper's ~1.1e6 balanced training vectors.
+~27 GB for the paper's ~1.1e6 balanced training vectors with 1000
+components; :func:`train` checks this against the available memory before
+it starts and names the largest number of components that fits.
 SMOTE is a pipeline step, so it only resamples the training data passed to
 ``fit``; data held out for testing is never resampled.
 
@@ -38,7 +40,6 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
-from functools import partial
 from importlib.metadata import version
 from pathlib import Path
 from typing import Any
@@ -51,13 +52,39 @@ from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extrac
 from kiteguard.fmus.monitor.svm import SvmModel, load_model, save_model
 
 from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs
-from .selection import Selection, cv_splits, forward_select, rbf_pipeline, surrogate_pipeline
+from .selection import Selection, cv_splits, forward_select, rbf_pipeline
 from .train_report import LABELS, write_report
 
 __all__ = ["TrainResult", "export", "load_model", "main_train", "result_csvs", "train",
            "train_study"]
 
 MODEL_FILE = "model.json"
+BYTES_PER_VALUE = 24  # the final fit holds the Nystroem features (8 B) and liblinear's copy (16 B)
+
+
+def available_memory() -> float | None:
+    """Bytes of memory available to a new allocation (Linux MemAvailable), None if unknown."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def check_final_fit_memory(n_balanced: int, n_components: int,
+                           limit: float | None) -> None:
+    """Raise before any work if the final fit would need more than ``limit`` bytes."""
+    need = BYTES_PER_VALUE * n_balanced * min(n_components, n_balanced)
+    if limit is not None and need > limit:
+        fits = int(limit // (BYTES_PER_VALUE * n_balanced))
+        raise MemoryError(
+            f"the final fit on {n_balanced} balanced vectors with {n_components} Nystroem "
+            f"components needs about {need / 1e9:.1f} GB ({BYTES_PER_VALUE} B per vector and "
+            f"component), more than the {limit / 1e9:.1f} GB available: give fewer components "
+            f"(--components, at most {fits} here) or use a larger machine")
 
 
 @dataclass
@@ -103,6 +130,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
           n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
           n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
           holdout_folds: int = 5, seed: int = 0, n_jobs: int | None = None,
+          memory_limit: float | None = None,
           metadata: Mapping[str, Any] | None = None) -> TrainResult:
     """Hold out 1 / ``holdout_folds`` of the windows, select features and fit on the rest.
 
@@ -112,7 +140,9 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     at ``fs`` Hz; ``labels``: -1 upset, +1 nominal; ``groups``: run of each
     window (hold-out and CV folds keep runs whole). ``seed`` drives the
     hold-out, the CV folds, SMOTE and Nystroem. ``metadata`` is stored in
-    the header's ``training`` entry.
+    the header's ``training`` entry. ``memory_limit``: bytes the final fit may
+    use, checked before any work (None: the memory available now; math.inf:
+    no check).
     """
     y = np.asarray(labels)
     window_lens = {np.shape(w)[1] for w in windows_by_signal.values()}
@@ -120,22 +150,24 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
         raise ValueError(f"signals have different window lengths: {sorted(window_lens)}")
     timings: dict[str, float] = {}
 
-    t0 = time.perf_counter()
-    names, X = extract(windows_by_signal, fs, taus, f_high)
-    timings["features_s"] = time.perf_counter() - t0
-
     fit_rows, test_rows = cv_splits(y, holdout_folds, seed, groups)[0]
     if not np.any(y[test_rows] == -1):
         raise ValueError("the hold-out has no upset window: give more upset runs or fewer "
                          "hold-out folds")
-    X_fit, y_fit = X[fit_rows], y[fit_rows]
+    y_fit = y[fit_rows]
+    check_final_fit_memory(2 * int(max(np.sum(y_fit == -1), np.sum(y_fit == 1))), n_components,
+                           available_memory() if memory_limit is None else memory_limit)
+
+    t0 = time.perf_counter()
+    names, X = extract(windows_by_signal, fs, taus, f_high)
+    timings["features_s"] = time.perf_counter() - t0
+    X_fit = X[fit_rows]
     fit_groups = None if groups is None else np.asarray(groups)[fit_rows]
 
     t0 = time.perf_counter()
-    selection = forward_select(X_fit, y_fit, names,
-                               partial(surrogate_pipeline, seed), n_splits=n_splits,
-                               rel_tol=rel_tol, max_features=max_features, seed=seed,
-                               groups=fit_groups, n_jobs=n_jobs)
+    selection = forward_select(X_fit, y_fit, names, n_splits=n_splits, rel_tol=rel_tol,
+                               max_features=max_features, seed=seed, groups=fit_groups,
+                               n_jobs=n_jobs)
     timings["select_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -164,7 +196,9 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
             "mcc": holdout_mcc,
         },
         "selection": {
-            "surrogate": "MahalanobisSMOTE -> StandardScaler -> LinearSVC",
+            "surrogate": "per fold, once: StandardScaler -> MahalanobisSMOTE (all candidate "
+                         "features) -> StandardScaler; per candidate: ridge least-squares "
+                         "direction (alpha 1), threshold of largest training-row MCC",
             "n_splits": n_splits, "rel_tol": rel_tol, "max_features": max_features,
             "history": [asdict(s) for s in selection.history],
             "rejected": None if selection.rejected is None else asdict(selection.rejected),
@@ -224,13 +258,14 @@ def train_study(runs: Sequence[str | Path], out_dir: str | Path,
                  groups=segments.run, metadata=metadata, **kwargs)
 
 
-def main_train(study_dir: str | Path, out_dir: str | Path) -> int:
+def main_train(study_dir: str | Path, out_dir: str | Path, n_components: int = 1000,
+               n_jobs: int | None = None) -> int:
     """``kiteguard train STUDY_DIR --out MODEL_DIR``: train on every CSV under STUDY_DIR.
 
     Prints the selected features with their CV MCC, the hold-out confusion
     matrix and MCC, and the files written; returns the exit code 0.
     """
-    result = train_study([study_dir], out_dir)
+    result = train_study([study_dir], out_dir, n_components=n_components, n_jobs=n_jobs)
     training = result.model.header["training"]
     counts = training["n_windows"]
     print(f"windows: {counts['upset']} upset, {counts['nominal']} nominal "

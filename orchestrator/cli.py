@@ -82,6 +82,11 @@ def _parser() -> argparse.ArgumentParser:
                                    "model_path parameter.")
     p.add_argument("study_dir", type=Path, help="folder with result CSVs (searched recursively)")
     p.add_argument("--out", type=Path, required=True, help="model directory")
+    p.add_argument("--components", type=int, default=1000,
+                   help="Nystroem components of the final RBF SVM (default 1000; its fit needs "
+                        "about 24 B per balanced vector and component)")
+    p.add_argument("--jobs", type=int, default=2,
+                   help="threads for the feature selection (default 2)")
 
     p = sub.add_parser("ss", help="subset simulation of a scenario or an analytic problem",
                        description="Estimate a failure probability by subset simulation and "
@@ -180,7 +185,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             from kiteguard.analysis.train import main_train
 
-            return main_train(args.study_dir, args.out)
+            try:
+                return main_train(args.study_dir, args.out, args.components, args.jobs)
+            except (FileNotFoundError, MemoryError, ValueError) as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return 2
         if args.command == "ss":
             from kiteguard.analysis.study import StudyError, run_file
 

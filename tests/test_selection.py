@@ -105,34 +105,25 @@ def test_max_features_and_name_check() -> None:
 
 
 class RecordingSMOTE(sel.MahalanobisSMOTE):
-    """Mahalanobis SMOTE recording its first input column (class-level list: survives clone)."""
+    """Mahalanobis SMOTE recording its input (class-level list: survives clone)."""
 
     seen: list[np.ndarray] = []
 
     def _fit_resample(self, X, y):
-        RecordingSMOTE.seen.append(X[:, 0].copy())
+        RecordingSMOTE.seen.append(X.copy())
         return super()._fit_resample(X, y)
 
 
-def test_smote_sees_only_training_folds() -> None:
+def test_smote_sees_only_training_folds_once() -> None:
     X, y, names = benchmark(n=800)
-    row_of = {v: i for col in X.T for i, v in enumerate(col)}  # any value names its row
-    assert len(row_of) == X.size
     RecordingSMOTE.seen.clear()
-
-    def make() -> Pipeline:
-        return Pipeline([("smote", RecordingSMOTE(random_state=0)), ("scale", StandardScaler()),
-                         ("clf", LinearSVC(dual=False))])
-
     splits = sel.cv_splits(y, 10, seed=2)
-    result = sel.forward_select(X, y, names, make_pipeline=make, seed=2, max_features=2)
-    train_sets = [frozenset(tr) for tr, _ in splits]
-    assert len(RecordingSMOTE.seen) == 10 * (8 + 7)  # folds x candidates over two steps
-    for k, seen in enumerate(RecordingSMOTE.seen):
-        rows = frozenset(row_of[v] for v in seen)
-        assert rows == train_sets[k % 10]
-        assert rows.isdisjoint(splits[k % 10][1])
+    result = sel.forward_select(X, y, names, sampler=RecordingSMOTE(random_state=0), seed=2,
+                                max_features=2)
     assert len(result.history) == 2
+    assert len(RecordingSMOTE.seen) == 10  # once per fold, for every candidate
+    for (train, _), seen in zip(splits, RecordingSMOTE.seen, strict=True):
+        np.testing.assert_array_equal(seen, StandardScaler().fit_transform(X[train]))
 
 
 def test_grouped_splits_keep_runs_together() -> None:
@@ -165,6 +156,8 @@ def test_nystroem_rbf_matches_exact_svc() -> None:
     mcc_exact = sel.cv_mcc(exact, X, y, splits)
     mcc_nys = sel.cv_mcc(lambda: sel.rbf_pipeline(seed=0, n_components=300, C=10, gamma=1.0),
                          X, y, splits)
-    mcc_linear = sel.cv_mcc(sel.surrogate_pipeline, X, y, splits)
+    mcc_linear = sel.cv_mcc(lambda: Pipeline([("smote", sel.MahalanobisSMOTE(random_state=0)),
+                                              ("scale", StandardScaler()),
+                                              ("clf", LinearSVC(dual=False))]), X, y, splits)
     assert mcc_nys >= mcc_exact - 0.03
     assert min(mcc_nys, mcc_exact) > mcc_linear + 0.5

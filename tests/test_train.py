@@ -45,7 +45,9 @@ def test_numpy_decision_equals_scikit_learn(trained: tr.TrainResult) -> None:
     X = X[:, trained.selection.indices]
     expected = trained.pipeline.decision_function(X)
     np.testing.assert_allclose(trained.model.decision(X), expected, rtol=0, atol=1e-9)
-    assert trained.model.decision(X[5]) == pytest.approx(expected[5], abs=1e-9)
+    # one row goes through gemv, a matrix through gemm: rounding differs, amplified by the
+    # conditioning of the Nystroem normalisation (~1e7 for this one-feature model)
+    assert trained.model.decision(X[5]) == pytest.approx(expected[5], abs=1e-8)
 
 
 def test_model_file_header(trained: tr.TrainResult) -> None:
@@ -184,3 +186,23 @@ def test_threshold_predictor_is_the_default() -> None:
     monitor.tether_force_set, monitor.tether_force_ground = 1000.0, 1150.0
     monitor.initialize()
     assert monitor.upset_score == pytest.approx(1150.0 / 1100.0 - 1.0) and monitor.upset_flag
+
+
+def test_final_fit_memory_is_checked_before_any_work(tmp_path: Path) -> None:
+    windows, labels = synthetic_windows(40, 800, seed=1)
+    n_balanced = 2 * 640  # 4/5 of the nominal windows, and as many SMOTE upsets
+    need = tr.BYTES_PER_VALUE * n_balanced * 200
+    with pytest.raises(MemoryError, match=r"at most 199 here"):
+        tr.train(windows, labels, FS, tmp_path, n_components=200, memory_limit=need - 1)
+    assert not any(tmp_path.iterdir())
+
+
+def test_cli_names_the_components_option_when_memory_is_short(
+        study: tuple[tr.TrainResult, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from kiteguard.orchestrator.cli import main
+
+    monkeypatch.setattr(tr, "available_memory", lambda: 1e4)
+    _, runs = study
+    assert main(["train", str(runs), "--out", str(tmp_path / "m"), "--components", "50"]) == 2
+    assert "--components, at most" in capsys.readouterr().err
