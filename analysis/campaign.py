@@ -8,7 +8,9 @@ running again continues with the seeds not yet recorded (same settings required)
 ``DIR/campaign.json`` holds :func:`statistics` of all recorded runs: the
 controller's acceptance figures (cycle power and duration, traction RMS errors,
 envelope, crashes) and the distribution of the per-cycle tether-force peaks,
-whose 0.99 quantile places the paper's threshold predictors (step B).
+whose 0.99 quantile places the paper's threshold predictors (step B), and
+:func:`threshold_predictors`, how those predictors would have done on the campaign's
+cycles (open loop: the predictor flags, nothing reacts).
 """
 
 from __future__ import annotations
@@ -23,6 +25,9 @@ from typing import Any
 import numpy as np
 
 from kiteguard.orchestrator.cycles import RUPTURE_FORCE
+
+THRESHOLD_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
+"""The paper's margins q of the threshold predictors F_t > F_t,set (1 + q)."""
 
 _SYSTEMS: dict[tuple[str, tuple[str, ...], str | None], Any] = {}  # worker-local
 
@@ -127,4 +132,31 @@ def statistics(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "cycle_force_peak_q99_N": float(np.quantile(peaks, 0.99)) if peaks.size else None,
         "cycles_above_rupture": int(np.sum(peaks > RUPTURE_FORCE)),
         "upset_runs": [r["seed"] for r in runs if r.get("upset")],
+        "threshold_predictors": threshold_predictors(cycles),
     }
+
+
+def threshold_predictors(cycles: Sequence[dict[str, Any]],
+                         margins: Sequence[float] = THRESHOLD_MARGINS) -> list[dict[str, Any]]:
+    """Per margin q: false alarms in cycles without an upset, warnings in cycles with one.
+
+    A cycle without an upset (peak at or below 2 kN) is a false alarm if its
+    ``peak_force_ratio`` exceeds 1 + q; a cycle with an upset is warned if its
+    ``warning_force_ratio`` (up to Delta T_r before the upset) exceeds 1 + q,
+    and missed otherwise. Cycles without the ratios (no set point logged) are
+    left out. Rates are None where their cycle count is 0.
+    """
+    rated = [c for c in cycles if c.get("peak_force_ratio") is not None]
+    upset = [c for c in rated if (c.get("max_tether_force_N") or 0.0) > RUPTURE_FORCE]
+    nominal = [c for c in rated if (c.get("max_tether_force_N") or 0.0) <= RUPTURE_FORCE]
+    table = []
+    for q in margins:
+        false_alarms = sum(c["peak_force_ratio"] > 1 + q for c in nominal)
+        warned = sum((c.get("warning_force_ratio") or 0.0) > 1 + q for c in upset)
+        table.append({
+            "margin": q, "nominal_cycles": len(nominal), "false_alarm_cycles": false_alarms,
+            "false_alarm_rate": false_alarms / len(nominal) if nominal else None,
+            "upset_cycles": len(upset), "warned_cycles": warned,
+            "missed_rate": (len(upset) - warned) / len(upset) if upset else None,
+        })
+    return table

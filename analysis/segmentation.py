@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from kiteguard.fmus.monitor.svm import wind_w as wind_in_w
+from kiteguard.orchestrator.cycles import REACTION_SHIFT, RUPTURE_FORCE
 
 Columns = Mapping[str, np.ndarray]
 
@@ -68,10 +69,10 @@ class Segmentation:
     """Window length, reaction shift Delta T_r, window shift Delta T_s (s) and the upset test."""
 
     window: float = 5.0
-    reaction_shift: float = 0.2
+    reaction_shift: float = REACTION_SHIFT
     window_shift: float = 0.2
     upset_column: str = "tether_winch.force_ground"
-    upset_limit: float = 2000.0
+    upset_limit: float = RUPTURE_FORCE
 
 
 @dataclass

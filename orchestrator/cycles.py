@@ -21,9 +21,16 @@ Definitions (``t_i`` the logged times, all quantities SI):
   Consecutive cycles share their boundary sample, so their energies add up to the
   integral over their whole span. A cycle still under way at the end is not listed.
 - Per cycle, ``energy_J``, ``max_tether_force_N`` and ``min_altitude_m`` use the closed
-  span; the traction RMS values use the traction rows of the half-open span (the end
-  sample is the next cycle's first traction row); the phase durations hold each row's
-  flight mode until the next row, so they add up to ``duration_s``.
+  span; so do the threshold predictor's figures: ``peak_force_ratio`` is the largest
+  ``force_ground / max(tether_force_set, F_ref)`` with F_ref the largest set point of the
+  run (the traction set point, as the monitor's ``force_reference``), so the paper's rule
+  F_t > F_t,set (1 + q) fires in the cycle iff it exceeds 1 + q; ``warning_force_ratio``
+  is the same maximum over the rows up to :data:`REACTION_SHIFT` before the cycle's first
+  sample above :data:`RUPTURE_FORCE` (None in a cycle without one), so the rule warns in
+  time iff it exceeds 1 + q. The traction RMS values use the traction rows of the
+  half-open span (the end sample is the next cycle's first traction row); the phase
+  durations hold each row's flight mode until the next row, so they add up to
+  ``duration_s``.
 - ``crashed``: the run stopped with a ground-contact error (the aircraft's ``fmi2DoStep``
   returned ``fmi2Discard``, or the FMU says "below the ground"), or a logged altitude
   ``-position_O_z`` is at or below 0 m.
@@ -41,9 +48,15 @@ RUPTURE_FORCE = 2000.0
 of 2 kN of Rapp & Schmehl, *Enhancing Resilience of Airborne Wind Energy Systems Through
 Upset Condition Avoidance*. A run with a sample strictly above it is an upset."""
 
+REACTION_SHIFT = 0.2
+"""Delta T_r (s) of the paper: a predictor must flag an upset at least this long before
+the first sample above :data:`RUPTURE_FORCE` to count as a warning (the reaction time the
+avoidance manoeuvre needs; also the segmentation's default)."""
+
 # Flight modes of the controller role contract (fmus/roles/controller.json).
 LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
 
+_TIME_TOL = 1e-9  # s: logged times are sums of steps, so 29.8 s may be logged as 29.8000...01
 _GROUND_MESSAGE = "below the ground"  # the built-in aircraft's words on ground contact
 
 
@@ -72,8 +85,11 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
         counted = _finite(count)
         out["cycles_completed"] = int(round(counted[-1])) if counted.size else 0
         if mode is not None:
-            cycles = [_cycle(t, a, b, mode, power, force, force_set, path_error, altitude)
-                      for a, b in _cycle_bounds(count, mode)]
+            ratio = None
+            if force is not None and force_set is not None and _max(force_set) is not None:
+                ratio = force / np.maximum(force_set, _max(force_set))
+            cycles = [_cycle(t, a, b, mode, power, force, force_set, ratio, path_error,
+                             altitude) for a, b in _cycle_bounds(count, mode)]
             out["cycles"] = cycles
             if power is not None:
                 duration = sum(c["duration_s"] for c in cycles)
@@ -111,7 +127,7 @@ def _cycle_bounds(count: np.ndarray, mode: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _cycle(t: np.ndarray, a: int, b: int, mode: np.ndarray, power: np.ndarray | None,
-           force: np.ndarray | None, force_set: np.ndarray | None,
+           force: np.ndarray | None, force_set: np.ndarray | None, ratio: np.ndarray | None,
            path_error: np.ndarray | None, altitude: np.ndarray | None) -> dict[str, Any]:
     """The fields of the cycle from row ``a`` to boundary row ``b``."""
     span = slice(a, b + 1)
@@ -136,6 +152,13 @@ def _cycle(t: np.ndarray, a: int, b: int, mode: np.ndarray, power: np.ndarray | 
         cycle["max_tether_force_N"] = _max(force[span])
         if force_set is not None:
             cycle["rms_force_error_traction_N"] = _rms((force - force_set)[a:b][traction])
+        if ratio is not None:
+            cycle["peak_force_ratio"] = _max(ratio[span])
+            above = np.flatnonzero(force[span] > RUPTURE_FORCE)
+            warn = (t[span] <= t[a + above[0]] - REACTION_SHIFT + _TIME_TOL if above.size
+                    else None)
+            cycle["warning_force_ratio"] = (None if warn is None else
+                                            _max(ratio[span][warn]) if warn.any() else None)
     if path_error is not None:
         cycle["rms_path_error_traction_m"] = _rms(path_error[a:b][traction])
     if altitude is not None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kiteguard.analysis.campaign import run_campaign, statistics
+from kiteguard.analysis.campaign import run_campaign, statistics, threshold_predictors
 
 
 def _cycle(power: float, peak: float) -> dict[str, float]:
@@ -31,6 +31,22 @@ def test_statistics_pool_the_cycles_of_all_runs() -> None:
     assert s["cycles_above_rupture"] == 1
     assert s["cycle_force_peak_q99_N"] == pytest.approx(np.quantile([1700, 2100, 1800], 0.99))
     assert s["min_airspeed_m_s"]["min"] == 9.0
+
+
+def test_threshold_predictors_count_false_alarms_and_warnings() -> None:
+    cycles = [
+        {"max_tether_force_N": 1700.0, "peak_force_ratio": 1.0625},  # fires for q = 0.06 only
+        {"max_tether_force_N": 1900.0, "peak_force_ratio": 1.1875},  # fires for q < 0.1875
+        {"max_tether_force_N": 2100.0, "peak_force_ratio": 1.31, "warning_force_ratio": 1.09},
+        {"max_tether_force_N": 2300.0, "peak_force_ratio": 1.44, "warning_force_ratio": None},
+        {"max_tether_force_N": 1500.0},  # no set point logged: left out
+    ]
+    table = {row["margin"]: row for row in threshold_predictors(cycles, (0.06, 0.08, 0.10))}
+    assert [table[q]["false_alarm_cycles"] for q in (0.06, 0.08, 0.10)] == [2, 1, 1]
+    assert [table[q]["warned_cycles"] for q in (0.06, 0.08, 0.10)] == [1, 1, 0]
+    assert table[0.10]["false_alarm_rate"] == 0.5 and table[0.10]["missed_rate"] == 1.0
+    assert table[0.06]["nominal_cycles"] == 2 and table[0.06]["upset_cycles"] == 2
+    assert threshold_predictors([])[0]["false_alarm_rate"] is None
 
 
 def test_campaign_records_every_seed_and_resumes(tmp_path: Path, fmu_dir: Path) -> None:

@@ -99,6 +99,22 @@ def test_energy_is_the_trapezoid_of_a_varying_power_with_sign_change() -> None:
     assert s["mean_cycle_power_W"] == pytest.approx(energy(2.0, 36.0) / 34.0)
 
 
+def test_threshold_ratios_refer_to_the_traction_set_point_and_the_warning_time() -> None:
+    """F_ref = the run's largest set point (1030 N); the warning ratio stops 0.2 s before
+    the first sample above 2 kN (t = 30 s, cycle 2)."""
+    t, columns = two_cycles()
+    force = columns["tether_winch.force_ground"]
+    force[[290, 298, 299, 300]] = [1200.0, 1500.0, 1900.0, 2100.0]  # t = 29, 29.8, 29.9, 30 s
+    first, second = cycle_summary(t, columns)["cycles"]
+    assert first["peak_force_ratio"] == pytest.approx(1000.0 / 1030.0)
+    assert first["warning_force_ratio"] is None
+    assert second["peak_force_ratio"] == pytest.approx(2100.0 / 1030.0)
+    assert second["warning_force_ratio"] == pytest.approx(1500.0 / 1030.0)
+    force[290:300] = 2500.0  # above 2 kN from t = 29 s: the upset starts earlier
+    assert cycle_summary(t, columns)["cycles"][1]["warning_force_ratio"] == pytest.approx(
+        1000.0 / 1030.0)
+
+
 def test_upset_is_the_first_sample_above_the_rupture_force() -> None:
     t = np.arange(51) * DT
     force = np.full(t.size, 1500.0)

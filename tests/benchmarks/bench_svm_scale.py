@@ -1,7 +1,7 @@
 """Exact RBF SVC against the Nystroem pipeline, and step B's costs at the paper's scale.
 
 Run as ``python tests/benchmarks/bench_svm_scale.py [--windows 20000] [--max-features 5]
-[--jobs 2] [--final-gb 8]``. Data: synthetic 5 s windows at 10 Hz of the
+[--jobs 2] [--components 500] [--skip-paper]``. Data: synthetic 5 s windows at 10 Hz of the
 paper's 7 signals (``tests/synthetic.py``: F_t ramps up in upset windows,
 ``--ramp`` N per sample; everything else is noise) with the paper's class
 ratio, 4221 upset to 7.1e5 nominal windows.
@@ -13,18 +13,20 @@ ratio, 4221 upset to 7.1e5 nominal windows.
    (gamma = 1 / n_features, C = 1), on the same selected features and fit rows,
    scored on the same hold-out. Exact SVC is also fitted on half the rows to
    get its growth exponent.
-2. Paper scale: feature extraction of all windows (7 signals x 20 features),
-   Mahalanobis SMOTE of one 9/10 CV training fold (~6.3e5 synthetic, the
-   paper's ~6e5), one surrogate CV fit at 1, 4, 7, 10 features and from them
-   the full greedy selection (10 folds, 140 candidates, 9 features + the
-   rejected step) as an estimate, and the final fit.
+   The final pipeline with ``--components`` Nystroem components is refitted on
+   the same rows, to show what fewer components cost in MCC.
+2. Paper scale (4221 upset + 7.1e5 nominal windows): the whole of
+   :func:`~kiteguard.analysis.train.train` as ``kiteguard train`` runs it
+   (hold-out split, feature extraction of 7 signals x 20 features, greedy
+   selection with the ridge surrogate on ``--jobs`` threads, final
+   Nystroem fit with ``--components``), each stage timed, with the peak
+   memory of the process and the hold-out MCC.
 
 The final pipeline holds the Nystroem features (8 B) and liblinear's copy of
-them (16 B per value) at once, ~24 B x samples x components: at the paper's
-~1.1e6 balanced training vectors ~28 GB. It is therefore timed, each in a
-fresh process that reports its peak memory, at the largest balanced size
-within ``--final-gb`` and at half of it, and extrapolated with the measured
-exponent; every estimate is labelled as such in the printout.
+them (16 B per value) at once, ~24 B x samples x components: ~27 GB for the
+paper's ~1.14e6 balanced training vectors with 1000 components, more than
+this machine's 23 GB; ``train`` refuses up front what does not fit, so part 2
+uses ``--components`` (default 500, ~14 GB).
 """
 
 from __future__ import annotations
@@ -35,8 +37,6 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -53,10 +53,7 @@ from synthetic import synthetic_windows  # noqa: E402
 from kiteguard.analysis.segmentation import DEFAULT_SIGNALS  # noqa: E402
 from kiteguard.analysis.selection import (  # noqa: E402
     MahalanobisSMOTE,
-    cv_mcc,
-    cv_splits,
     rbf_pipeline,
-    surrogate_pipeline,
 )
 from kiteguard.analysis.train import train  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
@@ -65,10 +62,8 @@ FS = 10.0
 N = 50  # 5 s at 10 Hz
 SIGNALS = [s.name for s in DEFAULT_SIGNALS]
 PAPER_UPSET, PAPER_NOMINAL = 4221, 710_000
-PAPER_SELECTED = 9  # the paper's ordered list; the greedy loop runs one step more (rejected)
 N_SPLITS = 10
 N_COMPONENTS = 1000
-BYTES_PER_VALUE = 24  # Nystroem features (float64) + liblinear's feature_node copy
 T = TypeVar("T")
 
 
@@ -90,19 +85,6 @@ def power_law(sizes: tuple[float, float], times: tuple[float, float]) -> tuple[f
     """(a, b) of t = a n^b through two measurements."""
     b = np.log(times[1] / times[0]) / np.log(sizes[1] / sizes[0])
     return times[1] / sizes[1] ** b, float(b)
-
-
-def final_fit(path: str) -> tuple[float, float, int]:
-    """Fit :func:`rbf_pipeline` on the arrays in ``path`` (run in a fresh process).
-
-    Returns fit seconds, the process's peak resident memory in GB and the
-    number of balanced training vectors.
-    """
-    with np.load(path) as data:
-        X, y = data["X"], data["y"]
-    pipeline, seconds = timed(rbf_pipeline(0, n_components=N_COMPONENTS).fit, X, y)
-    n_balanced = len(y) + int(sum(pipeline.named_steps["smote"].sampling_strategy_.values()))
-    return seconds, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6, n_balanced
 
 
 def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> list[str]:
@@ -129,9 +111,10 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
     print(f"\n1. Subsample: {len(y)} windows ({n_upset} upset, {np.mean(y == -1):.2%}), "
           f"hold-out {len(held)} ({np.sum(y[held] == -1)} upset); fit on {len(fit)} "
           f"-> {n_bal} after SMOTE; {d} selected features: {', '.join(result.selection.names)}")
-    print(f"   greedy selection ({N_SPLITS}-fold CV, {n_fits} CV fits, n_jobs={args.jobs}): "
+    print(f"   greedy selection ({N_SPLITS}-fold CV, {n_fits} candidate scores, "
+          f"n_jobs={args.jobs}): "
           f"{result.timings['select_s']:.1f} s, {result.timings['select_s'] / n_fits * 1e3:.1f} "
-          "ms per CV fit")
+          "ms per candidate")
     header = f"   {'model':44s} {'fit s':>8s} {'predict s':>10s} {'hold-out MCC':>13s}  size"
     print(header + "\n   " + "-" * (len(header) - 3))
     print(f"   {'exact SVC(rbf)':44s} {t_exact:8.2f} {p_exact:10.3f} "
@@ -140,6 +123,11 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
     print(f"   {'Nystroem(1000) + LinearSVC (rbf_pipeline)':44s} {result.timings['fit_s']:8.2f} "
           f"{p_nys:10.3f} {matthews_corrcoef(y[held], pred_nys):13.4f}  {N_COMPONENTS} "
           "components")
+    fewer, t_fewer = timed(rbf_pipeline(0, n_components=args.components).fit, X[fit], y[fit])
+    pred_fewer, p_fewer = timed(fewer.predict, X[held])
+    label = f"Nystroem({args.components}) + LinearSVC"
+    print(f"   {label:44s} {t_fewer:8.2f} {p_fewer:10.3f} "
+          f"{matthews_corrcoef(y[held], pred_fewer):13.4f}  {args.components} components")
     a, b = power_law((n_bal / 2, n_bal), (t_half, t_exact))
     paper_bal = 2 * round(0.8 * PAPER_NOMINAL)
     rows.append(("exact SVC fit, paper scale", f"{paper_bal:.2e} balanced",
@@ -148,69 +136,31 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
     return result.selection.names
 
 
-def paper_scale(args: argparse.Namespace, selected: list[str],
-                rows: list[tuple[str, str, str]]) -> None:
-    """Part 2: extraction, SMOTE, CV fit, selection estimate and final fit at paper scale."""
+def paper_scale(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> None:
+    """Part 2: the whole of ``train`` at the paper's size, stage by stage."""
     (windows, y), t_gen = timed(synthetic_windows, PAPER_UPSET, PAPER_NOMINAL, seed=2, n=N,
                                 signals=SIGNALS, ramp=args.ramp)
     print(f"\n2. Paper scale: generated {len(y)} windows x {len(SIGNALS)} signals in "
-          f"{t_gen:.1f} s")
-    (names, X), t_feat = timed(extract, windows, FS)
-    del windows
+          f"{t_gen:.1f} s; training ...", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        result, total = timed(train, windows, y, FS, tmp, n_splits=N_SPLITS,
+                              n_components=args.components, n_jobs=args.jobs, seed=0)
+    training = result.model.header["training"]
+    timings = training["timings"]
+    selection = result.selection
+    n_bal = 2 * round(0.8 * PAPER_NOMINAL)
     rows.append(("feature extraction (7 signals x 20)", f"{len(y)} windows",
-                 f"{t_feat:.3g} s measured ({len(y) / t_feat:.3g} windows/s)"))
-    splits = cv_splits(y, N_SPLITS, seed=0)
-    train_rows = splits[0][0]
-    smote = MahalanobisSMOTE(random_state=0, ridge=1e-9)
-    cols = [names.index(f) for f in selected]
-    for label, c in ((f"{len(cols)} selected features", cols), ("all 140 features", None)):
-        Xf = X[train_rows] if c is None else X[np.ix_(train_rows, c)]
-        (X_res, _), t_smote = timed(smote.fit_resample, Xf, y[train_rows])
-        rows.append((f"Mahalanobis SMOTE, {label}", f"+{len(X_res) - len(Xf):.3g} synthetic",
-                     f"{t_smote:.3g} s measured (one 9/10 training fold)"))
-        del X_res, Xf
-
-    ordered = selected + [f for f in names if f not in selected]
-    per_fit = {}
-    for k in (1, 4, 7, 10):
-        cv = ordered[:k]
-        Xk = X[:, [names.index(f) for f in cv]]
-        _, per_fit[k] = timed(cv_mcc, surrogate_pipeline, Xk, y, splits[:1])
-        rows.append((f"surrogate CV fit, {k} features", f"{len(train_rows)} -> "
-                     f"{2 * int(np.sum(y[train_rows] == 1)):.3g}", f"{per_fit[k]:.3g} s measured"))
-    steps = range(1, PAPER_SELECTED + 2)
-    total = sum(N_SPLITS * (len(names) - (k - 1)) * np.interp(k, list(per_fit),
-                                                              list(per_fit.values()))
-                for k in steps)
-    n_fits = sum(N_SPLITS * (len(names) - (k - 1)) for k in steps)
-    rows.append(("greedy selection (9 + rejected step)", f"{n_fits} CV fits",
-                 f"~{total / 3600:.3g} h ESTIMATED serial (~{total / 3600 / 2:.3g} h on 2 "
-                 "cores): measured CV-fit times x number of fits, not run"))
-
-    fit_rows = cv_splits(y, 5, seed=0)[0][0]  # train()'s hold-out split
-    nominal, upset = fit_rows[y[fit_rows] == 1], fit_rows[y[fit_rows] == -1]
-    paper_bal = 2 * len(nominal)
-    budget_bal = min(paper_bal, int(args.final_gb * 1e9 / (BYTES_PER_VALUE * N_COMPONENTS)))
-    measured = []
-    with tempfile.TemporaryDirectory() as tmp, ProcessPoolExecutor(
-            1, mp_context=get_context("spawn")) as pool:
-        for n_bal in (budget_bal // 2, budget_bal):
-            frac = n_bal / paper_bal
-            rows_k = np.r_[upset[:max(6, round(frac * len(upset)))],
-                           nominal[:round(frac * len(nominal))]]
-            path = f"{tmp}/fit.npz"
-            np.savez(path, X=X[np.ix_(rows_k, cols)], y=y[rows_k])
-            seconds, peak_gb, n_res = pool.submit(final_fit, path).result()
-            measured.append((n_res, seconds))
-            rows.append((f"final rbf_pipeline fit, {len(cols)} features", f"{n_res:.3g} balanced",
-                         f"{seconds:.3g} s measured, peak {peak_gb:.2g} GB"))
-    if budget_bal < paper_bal:
-        a, b = power_law(*zip(*measured, strict=True))
-        for label, n_bal in (("with the 1/5 hold-out", paper_bal),
-                             ("all data (paper)", 2 * PAPER_NOMINAL)):
-            rows.append((f"final fit {label}", f"{n_bal:.3g} balanced",
-                         f"~{a * n_bal ** b:.3g} s ESTIMATED (n^{b:.2f}), needs "
-                         f"~{BYTES_PER_VALUE * n_bal * N_COMPONENTS / 1e9:.0f} GB"))
+                 f"{timings['features_s']:.3g} s ({len(y) / timings['features_s']:.3g} "
+                 "windows/s)"))
+    rows.append((f"greedy selection, {N_SPLITS}-fold, {args.jobs} threads",
+                 f"{len(selection.history)} features + 1",
+                 f"{timings['select_s']:.3g} s: {', '.join(selection.names)} "
+                 f"(CV MCC {selection.history[-1].mcc:.4f})"))
+    rows.append((f"final fit, Nystroem({args.components})", f"~{n_bal:.3g} balanced",
+                 f"{timings['fit_s']:.3g} s"))
+    rows.append(("whole train() incl. hold-out prediction", f"{len(result.holdout)} held out",
+                 f"{total:.3g} s, hold-out MCC {training['holdout']['mcc']:.4f}, peak "
+                 f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6:.3g} GB"))
 
 
 def main() -> None:
@@ -219,15 +169,15 @@ def main() -> None:
     parser.add_argument("--max-features", type=int, default=5, help="subsample selection cap")
     parser.add_argument("--ramp", type=float, default=12.0, help="F_t ramp (N per sample)")
     parser.add_argument("--jobs", type=int, default=2, help="n_jobs of the subsample CV")
-    parser.add_argument("--final-gb", type=float, default=8.0,
-                        help="memory budget for the paper-scale final fit")
+    parser.add_argument("--components", type=int, default=500,
+                        help="Nystroem components of the paper-scale final fit")
     parser.add_argument("--skip-paper", action="store_true", help="part 1 only")
     args = parser.parse_args()
     rows: list[tuple[str, str, str]] = []
     t0 = time.perf_counter()
-    selected = subsample(args, rows)
+    subsample(args, rows)
     if not args.skip_paper:
-        paper_scale(args, selected, rows)
+        paper_scale(args, rows)
     print(f"\nFigures ({PAPER_UPSET} upset + {PAPER_NOMINAL} nominal windows at paper scale; "
           f"benchmark wall time {time.perf_counter() - t0:.0f} s)")
     width = max(len(r[0]) for r in rows)
