@@ -19,7 +19,11 @@ at the same hold-out MCC (tests/benchmarks/bench_svm_scale.py). Its memory is
 components; :func:`train` checks this against the available memory before
 it starts and names the largest number of components that fits.
 SMOTE is a pipeline step, so it only resamples the training data passed to
-``fit``; data held out for testing is never resampled.
+``fit``; data held out for testing is never resampled. The fitted decision is
+then shifted so that its zero cut is the one of largest MCC on the real
+training windows (:func:`move_cut_to_best_mcc`), the rule the selection
+scored candidates with: the SVM's own cut, fitted on balanced classes, flags
+too many nominal windows at the real class ratio.
 
 Hold-out: the first of ``holdout_folds`` (5) stratified folds is split off
 before selection; selection and the final fit only see the rest, so the
@@ -53,6 +57,7 @@ from kiteguard.fmus.monitor.svm import SvmModel, load_model, save_model
 
 from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs
 from .selection import Selection, cv_splits, forward_select, rbf_pipeline
+from .surrogate import best_threshold
 from .train_report import LABELS, write_report
 
 __all__ = ["TrainResult", "export", "load_model", "main_train", "result_csvs", "train",
@@ -124,6 +129,25 @@ def export(pipeline: Pipeline, signals: Sequence[str], sample_rate: float, windo
         header=dict(header or {}))
 
 
+def move_cut_to_best_mcc(pipeline: Pipeline, X: np.ndarray, y: np.ndarray) -> float:
+    """Shift a fitted :func:`rbf_pipeline`'s decision so that 0 is its best-MCC cut on (X, y).
+
+    SMOTE trains the SVM on balanced classes, so its zero cut balances the
+    errors of a 50/50 mix; at the real class ratio (~1 upset in 170 windows)
+    that flags many nominal windows. The cut of largest MCC on the real
+    training rows (:func:`~.surrogate.best_threshold`, the rule the feature
+    selection scored its candidates with) is subtracted from the intercept,
+    so ``predict``, the exported model and the monitor all use it. Returns
+    the offset; 0 (no shift) when no cut beats flagging nothing or everything.
+    """
+    clf = pipeline.named_steps["clf"]
+    offset = float(best_threshold(pipeline.decision_function(X), y == clf.classes_[1]))
+    if not np.isfinite(offset):
+        return 0.0
+    clf.intercept_ = clf.intercept_ - offset
+    return offset
+
+
 def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: float,
           out_dir: str | Path, *, groups: np.ndarray | None = None,
           taus: Sequence[int] = DEFAULT_TAUS, f_high: float = DEFAULT_F_HIGH,
@@ -173,6 +197,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     t0 = time.perf_counter()
     pipeline = rbf_pipeline(seed, gamma=gamma, n_components=n_components, C=C)
     pipeline.fit(X_fit[:, selection.indices], y_fit)
+    offset = move_cut_to_best_mcc(pipeline, X_fit[:, selection.indices], y_fit)
     timings["fit_s"] = time.perf_counter() - t0
 
     y_test = y[test_rows]
@@ -205,7 +230,10 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
         },
         "final": {"model": "MahalanobisSMOTE -> StandardScaler -> Nystroem(rbf) -> LinearSVC",
                   "n_components": int(pipeline.named_steps["map"].components_.shape[0]),
-                  "C": C, "seed": seed},
+                  "C": C, "seed": seed, "decision_offset": offset,
+                  "decision_offset_rule": "subtracted from the LinearSVC intercept: the cut "
+                                          "of largest MCC on the real (not synthetic) "
+                                          "training windows"},
         "timings": timings,
         **dict(metadata or {}),
     }

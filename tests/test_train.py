@@ -15,6 +15,7 @@ from synthetic import synthetic_windows  # noqa: E402
 
 from kiteguard.analysis import segmentation as sg  # noqa: E402
 from kiteguard.analysis import train as tr  # noqa: E402
+from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
 from kiteguard.fmus.monitor import svm  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
 from kiteguard.fmus.monitor.model import Monitor  # noqa: E402
@@ -48,6 +49,20 @@ def test_numpy_decision_equals_scikit_learn(trained: tr.TrainResult) -> None:
     # one row goes through gemv, a matrix through gemm: rounding differs, amplified by the
     # conditioning of the Nystroem normalisation (~1e7 for this one-feature model)
     assert trained.model.decision(X[5]) == pytest.approx(expected[5], abs=1e-8)
+
+
+def test_final_cut_is_the_best_mcc_cut_on_the_training_rows(trained: tr.TrainResult) -> None:
+    windows, labels = synthetic_windows(40, 800, seed=1)  # the fixture's windows
+    _, X = extract(windows, FS)
+    fit = np.setdiff1d(np.arange(len(labels)), trained.holdout)
+    decision = trained.model.decision(X[np.ix_(fit, trained.selection.indices)])
+    cuts = np.unique(decision)
+    cuts = np.r_[cuts[0] - 1, 0.5 * (cuts[1:] + cuts[:-1]), cuts[-1] + 1]
+    mccs = [matthews_corrcoef(labels[fit], np.where(decision > c, 1, -1)) for c in cuts]
+    assert matthews_corrcoef(labels[fit], np.where(decision > 0, 1, -1)) == max(mccs)
+    offset = json.loads(trained.path.read_text())["training"]["final"]["decision_offset"]
+    assert offset != 0.0  # SMOTE's balanced classes put the SVM's own cut elsewhere
+    assert best_threshold(decision + offset, labels[fit] == 1) == pytest.approx(offset)
 
 
 def test_model_file_header(trained: tr.TrainResult) -> None:

@@ -7,12 +7,14 @@ paper's 7 signals (``tests/synthetic.py``: F_t ramps up in upset windows,
 ratio, 4221 upset to 7.1e5 nominal windows.
 
 1. Subsample (``--windows``): :func:`kiteguard.analysis.train.train` (hold-out
-   split, greedy selection with the LinearSVC surrogate up to
+   split, greedy selection with the ridge surrogate up to
    ``--max-features``, final Nystroem pipeline); then exact
    ``SVC(rbf)`` behind the same SMOTE and scaler, same kernel
    (gamma = 1 / n_features, C = 1), on the same selected features and fit rows,
-   scored on the same hold-out. Exact SVC is also fitted on half the rows to
-   get its growth exponent.
+   scored on the same hold-out, each at its own cut (the SVM's zero, fitted on
+   balanced classes) and at the cut of best MCC on the real training rows (what
+   ``train`` ships). Exact SVC is also fitted on half the rows to get its
+   growth exponent.
    The final pipeline with ``--components`` Nystroem components is refitted on
    the same rows, to show what fewer components cost in MCC.
 2. Paper scale (4221 upset + 7.1e5 nominal windows): the whole of
@@ -55,7 +57,8 @@ from kiteguard.analysis.selection import (  # noqa: E402
     MahalanobisSMOTE,
     rbf_pipeline,
 )
-from kiteguard.analysis.train import train  # noqa: E402
+from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
+from kiteguard.analysis.train import move_cut_to_best_mcc, train  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
 
 FS = 10.0
@@ -105,8 +108,6 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
     half = fit[np.r_[np.flatnonzero(y[fit] == -1)[::2], np.flatnonzero(y[fit] == 1)[::2]]]
     _, t_half = timed(exact_svc(0, d).fit, X[half], y[half])
     exact, t_exact = timed(exact_svc(0, d).fit, X[fit], y[fit])
-    pred_exact, p_exact = timed(exact.predict, X[held])
-    pred_nys, p_nys = timed(result.pipeline.predict, X[held])
     n_bal = 2 * int(np.sum(y[fit] == 1))
     print(f"\n1. Subsample: {len(y)} windows ({n_upset} upset, {np.mean(y == -1):.2%}), "
           f"hold-out {len(held)} ({np.sum(y[held] == -1)} upset); fit on {len(fit)} "
@@ -115,19 +116,28 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
           f"n_jobs={args.jobs}): "
           f"{result.timings['select_s']:.1f} s, {result.timings['select_s'] / n_fits * 1e3:.1f} "
           "ms per candidate")
-    header = f"   {'model':44s} {'fit s':>8s} {'predict s':>10s} {'hold-out MCC':>13s}  size"
+    header = (f"   {'model':44s} {'fit s':>8s} {'predict s':>10s} {'MCC, own cut':>13s} "
+              f"{'MCC, best cut':>14s}  size")
     print(header + "\n   " + "-" * (len(header) - 3))
-    print(f"   {'exact SVC(rbf)':44s} {t_exact:8.2f} {p_exact:10.3f} "
-          f"{matthews_corrcoef(y[held], pred_exact):13.4f}  {exact[-1].n_support_.sum()} "
-          "support vectors")
-    print(f"   {'Nystroem(1000) + LinearSVC (rbf_pipeline)':44s} {result.timings['fit_s']:8.2f} "
-          f"{p_nys:10.3f} {matthews_corrcoef(y[held], pred_nys):13.4f}  {N_COMPONENTS} "
-          "components")
+
+    def row(label: str, model: Pipeline, t_fit: float, own_cut: float, best_cut: float,
+            size: str) -> None:
+        """Hold-out MCC at the model's own cut (SVM's zero) and at its best-MCC training cut."""
+        decision, t_pred = timed(model.decision_function, X[held])
+        own, best = (matthews_corrcoef(y[held], np.where(decision > c, 1, -1))
+                     for c in (own_cut, best_cut))
+        print(f"   {label:44s} {t_fit:8.2f} {t_pred:10.3f} {own:13.4f} {best:14.4f}  {size}")
+
+    row("exact SVC(rbf)", exact, t_exact, 0.0,
+        best_threshold(exact.decision_function(X[fit]), y[fit] == 1),
+        f"{exact[-1].n_support_.sum()} support vectors")
+    offset = result.model.header["training"]["final"]["decision_offset"]
+    row(f"Nystroem({N_COMPONENTS}) + LinearSVC (rbf_pipeline)", result.pipeline,
+        result.timings["fit_s"], -offset, 0.0, f"{N_COMPONENTS} components")
     fewer, t_fewer = timed(rbf_pipeline(0, n_components=args.components).fit, X[fit], y[fit])
-    pred_fewer, p_fewer = timed(fewer.predict, X[held])
-    label = f"Nystroem({args.components}) + LinearSVC"
-    print(f"   {label:44s} {t_fewer:8.2f} {p_fewer:10.3f} "
-          f"{matthews_corrcoef(y[held], pred_fewer):13.4f}  {args.components} components")
+    offset = move_cut_to_best_mcc(fewer, X[fit], y[fit])
+    row(f"Nystroem({args.components}) + LinearSVC", fewer, t_fewer, -offset, 0.0,
+        f"{args.components} components")
     a, b = power_law((n_bal / 2, n_bal), (t_half, t_exact))
     paper_bal = 2 * round(0.8 * PAPER_NOMINAL)
     rows.append(("exact SVC fit, paper scale", f"{paper_bal:.2e} balanced",
