@@ -211,6 +211,16 @@ def test_extract_stacks_signals(windows: np.ndarray) -> None:
         ft.extract({"a": windows, "b": windows[:3]}, FS, TAUS)
 
 
+def test_extract_in_blocks_equals_one_pass(windows: np.ndarray,
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """Blocks of windows (a last one shorter) give the numbers of one pass, bit for bit."""
+    monkeypatch.setattr(ft, "EXTRACT_BLOCK", 7)
+    assert windows.shape[0] % 7
+    _, matrix = ft.extract({"a": windows, "b": windows[::-1]}, FS, TAUS)
+    whole = np.hstack([ft.signal_features(w, FS, TAUS) for w in (windows, windows[::-1])])
+    np.testing.assert_array_equal(matrix, whole)
+
+
 def test_single_window_equals_batch_row(windows: np.ndarray) -> None:
     """Online (one window) and offline (batch) give the same numbers."""
     batch = ft.signal_features(windows, FS, TAUS)
