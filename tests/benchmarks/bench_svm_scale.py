@@ -22,7 +22,9 @@ ratio, 4221 upset to 7.1e5 nominal windows.
    (hold-out split, feature extraction of 7 signals x 20 features, greedy
    selection with the ridge surrogate on ``--jobs`` threads, final
    Nystroem fit with ``--components``), each stage timed, with the peak
-   memory of the process and the hold-out MCC.
+   memory of the process and the hold-out MCC; then Mahalanobis SMOTE alone,
+   as the selection runs it (one CV fold, all features) and as the final fit
+   does (selected features).
 
 The final pipeline holds the Nystroem features (8 B) and liblinear's copy of
 them (16 B per value) at once, ~24 B x samples x components: ~27 GB for the
@@ -55,10 +57,11 @@ from synthetic import synthetic_windows  # noqa: E402
 from kiteguard.analysis.segmentation import DEFAULT_SIGNALS  # noqa: E402
 from kiteguard.analysis.selection import (  # noqa: E402
     MahalanobisSMOTE,
+    cv_splits,
     rbf_pipeline,
 )
 from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
-from kiteguard.analysis.train import move_cut_to_best_mcc, train  # noqa: E402
+from kiteguard.analysis.train import TrainResult, move_cut_to_best_mcc, train  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
 
 FS = 10.0
@@ -146,6 +149,22 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
     return result.selection.names
 
 
+def smote_costs(windows: dict[str, np.ndarray], y: np.ndarray, result: TrainResult
+                ) -> list[tuple[str, str, str]]:
+    """Mahalanobis SMOTE as the selection runs it (one CV fold, all features) and the final fit."""
+    _, X = extract(windows, FS)
+    fit = np.setdiff1d(np.arange(len(y)), result.holdout)
+    X, y = X[fit], y[fit]
+    train_rows, _ = cv_splits(y, N_SPLITS, 0)[0]
+    sampler = MahalanobisSMOTE(random_state=0, ridge=1e-9)
+    (_, y_fold), t_fold = timed(sampler.fit_resample, X[train_rows], y[train_rows])
+    (_, y_all), t_all = timed(sampler.fit_resample, X[:, result.selection.indices], y)
+    return [(f"SMOTE of one selection fold, {X.shape[1]} features",
+             f"+{len(y_fold) - len(train_rows):.3g} synthetic", f"{t_fold:.3g} s"),
+            (f"SMOTE of the final fit, {len(result.selection.indices)} features",
+             f"+{len(y_all) - len(y):.3g} synthetic", f"{t_all:.3g} s")]
+
+
 def paper_scale(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> None:
     """Part 2: the whole of ``train`` at the paper's size, stage by stage."""
     (windows, y), t_gen = timed(synthetic_windows, PAPER_UPSET, PAPER_NOMINAL, seed=2, n=N,
@@ -166,6 +185,7 @@ def paper_scale(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> N
                  f"{len(selection.history)} features + 1",
                  f"{timings['select_s']:.3g} s: {', '.join(selection.names)} "
                  f"(CV MCC {selection.history[-1].mcc:.4f})"))
+    rows.extend(smote_costs(windows, y, result))
     rows.append((f"final fit, Nystroem({args.components})", f"~{n_bal:.3g} balanced",
                  f"{timings['fit_s']:.3g} s"))
     rows.append(("whole train() incl. hold-out prediction", f"{len(result.holdout)} held out",
