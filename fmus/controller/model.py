@@ -26,7 +26,11 @@ Cascade, outer to inner, each loop several times faster than the one around it:
    slowly (integral of alpha_set - ``alpha_traction``) so that on average the
    wing keeps a lift reserve for the turns and the winch, not the angle of
    attack, sets the reel-out speed (the two force loops would otherwise leave
-   the reel speed undetermined). The airspeed enters through a 2 rad/s
+   the reel speed undetermined). A ground tension above F_set lowers the
+   force asked of the wing by ``force_excess_gain`` times the excess: the
+   winch's +-5 m/s2 cannot reverse a reel-in quickly enough for the dives
+   through the middle of the figure, the angle of attack can. The airspeed
+   enters through a 2 rad/s
    low-pass, so the inversion does not cancel the wing's force-speed damping
    of the tether's axial mode (about 1 Hz). Retraction uses the measured force.
 4. Attitude and rate loops (:mod:`.flight`): NDI with pseudo-control hedging;
@@ -103,6 +107,9 @@ class PumpingCycleController:
         Parameter("margin_gain", 0.5, "1/(rad.s)", "traction: adaptation rate of the force "
                   "margin"),
         Parameter("margin_limit", 0.2, "1", "traction: |force margin| limit"),
+        Parameter("force_excess_gain", 0.5, "1", "traction: the path loop asks for this "
+                  "much less force per N of ground tension above the set point (the wing "
+                  "sheds a load peak faster than the acceleration-limited winch)"),
         Parameter("launch_throttle", 1.0, "1", "propeller throttle in launch"),
         # guidance and path loop
         Parameter("lookahead", 70.0, "m", "intercept distance delta_0 r of the traction guidance"),
@@ -125,8 +132,8 @@ class PumpingCycleController:
                   "(below the body-rate limit, so the roll can follow it)"),
         Parameter("k_rate", 15.0, "1/s", "rate-loop gain"),
         # winch
-        Parameter("kp", 0.03, "m", "winch: torque per N of ground force error"),
-        Parameter("ki", 0.01, "m/s", "winch: integral gain on the ground force error"),
+        Parameter("kp", 0.1, "m", "winch: torque per N of ground force error"),
+        Parameter("ki", 0.03, "m/s", "winch: integral gain on the ground force error"),
         Parameter("reel_speed_min_traction", -5.0, "m/s", "winch: reel-speed floor in "
                   "traction"),
         Parameter("reel_speed_min_transition", -5.0, "m/s", "winch: reel-speed floor in the "
@@ -316,8 +323,10 @@ class PumpingCycleController:
         traction = self.flight_mode in (TRACTION, TO_RETRACTION, TO_TRACTION)
         if self._avoiding:
             force = self.tether_force_set
-        elif traction:
-            force = self.tether_force_set * (1.0 + self._margin)
+        elif traction:  # the wing gives way to a tension above the set point
+            excess = max(self.tether_force_ground - self.tether_force_set, 0.0)
+            force = max(self.tether_force_set * (1.0 + self._margin)
+                        - self.force_excess_gain * excess, 0.0)
         else:
             force = self.tether_force_ground
         v_k = math.sqrt(self._v @ self._v)
