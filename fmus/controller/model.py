@@ -115,7 +115,7 @@ class PumpingCycleController:
         Parameter("lookahead", 70.0, "m", "intercept distance delta_0 r of the traction guidance"),
         Parameter("lookahead_line", 100.0, "m", "look-ahead distance of the straight-line "
                   "guidance"),
-        Parameter("k_chi", 0.7, "1/s", "course gain"),
+        Parameter("k_chi", 1.0, "1/s", "course gain"),
         Parameter("k_gamma", 1.0, "1/s", "path-angle gain"),
         Parameter("airspeed_bandwidth", 2.0, "rad/s", "low-pass of the airspeed in the "
                   "inversion: above it the wing keeps its natural force-speed damping of the "
@@ -124,7 +124,7 @@ class PumpingCycleController:
         Parameter("bank_max_traction", 80.0 * DEG, "rad", "bank limit in traction"),
         Parameter("bank_max_retraction", 45.0 * DEG, "rad", "bank limit outside traction"),
         # attitude and rate loops
-        Parameter("omega_attitude", 5.0, "rad/s", "bandwidth of the attitude reference models"),
+        Parameter("omega_attitude", 8.0, "rad/s", "bandwidth of the attitude reference models"),
         Parameter("k_attitude", 4.0, "1/s", "attitude error gain"),
         Parameter("k_beta", 2.0, "1/s", "sideslip gain"),
         Parameter("rate_limit", 50.0 * DEG, "rad/s", "body-rate command limit"),
