@@ -196,8 +196,9 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
 
     t0 = time.perf_counter()
     pipeline = rbf_pipeline(seed, gamma=gamma, n_components=n_components, C=C)
-    pipeline.fit(X_fit[:, selection.indices], y_fit)
-    offset = move_cut_to_best_mcc(pipeline, X_fit[:, selection.indices], y_fit)
+    X_selected = X_fit[:, selection.indices]
+    pipeline.fit(X_selected, y_fit)
+    offset = move_cut_to_best_mcc(pipeline, X_selected, y_fit)
     timings["fit_s"] = time.perf_counter() - t0
 
     y_test = y[test_rows]

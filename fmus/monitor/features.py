@@ -207,7 +207,7 @@ def extract(windows: Mapping[str, np.ndarray], sample_rate: float,
     if len(rows) > 1:
         raise ValueError(f"signals have different numbers of windows: {sorted(rows)}")
     n = rows.pop() if rows else 0
-    per_signal = len(names) // max(len(windows), 1)
+    per_signal = len(base_names(taus, f_high))
     out = np.empty((n, len(names)))
     for k, w in enumerate(windows.values()):
         for start in range(0, n, EXTRACT_BLOCK):
