@@ -16,12 +16,12 @@ components:
     parameters: {intensity: 2}
   aircraft:
     fmu: builtin:aircraft
-    parameters: {position0_O_x: 61.021, position0_O_y: -185.511, position0_O_z: -227.733,
+    parameters: {position0_O_x: 76.195, position0_O_y: -189.292, position0_O_z: -284.364,
                  velocity0_O_x: -14.489, velocity0_O_y: 0.0, velocity0_O_z: -3.882,
                  yaw0: 3.141592653589793, pitch0: 0.1925}
   tether_winch:
     fmu: builtin:tether_winch
-    parameters: {length0: 300.0}
+    parameters: {length0: 350.0}
   controller:
     fmu: builtin:controller
     parameters: {initial_mode: 4}

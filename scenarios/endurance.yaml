@@ -2,7 +2,7 @@
 # start of nominal.yaml: same aircraft, controller, wind and initial state.
 name: endurance
 description: ten consecutive pumping cycles of the AP2 in moderate turbulence
-stop_time: 1600.0
+stop_time: 1800.0
 step_size: 0.01
 noise:
   seed: 1
@@ -13,12 +13,12 @@ components:
     parameters: {intensity: 2}
   aircraft:
     fmu: builtin:aircraft
-    parameters: {position0_O_x: 61.021, position0_O_y: -185.511, position0_O_z: -227.733,
+    parameters: {position0_O_x: 76.195, position0_O_y: -189.292, position0_O_z: -284.364,
                  velocity0_O_x: -14.489, velocity0_O_y: 0.0, velocity0_O_z: -3.882,
                  yaw0: 3.141592653589793, pitch0: 0.1925}
   tether_winch:
     fmu: builtin:tether_winch
-    parameters: {length0: 300.0}
+    parameters: {length0: 350.0}
   controller:
     fmu: builtin:controller
     parameters: {initial_mode: 4}

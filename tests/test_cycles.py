@@ -197,7 +197,7 @@ def test_nominal_run_summary_has_the_cycle_fields(tmp_path: Path, fmu_dir: Path)
     assert s["crashed"] is False and s["upset"] is False
     assert s["max_tether_force_N"] == result.signal("tether_winch.force_ground").max()
     assert s["min_altitude_m"] == -result.signal("aircraft.position_O_z").max()
-    assert 150 < s["min_altitude_m"] < 250 and 15 < s["min_airspeed_m_s"] < 40
+    assert 200 < s["min_altitude_m"] < 300 and 15 < s["min_airspeed_m_s"] < 40
     assert s["alpha_min_rad"] == result.signal("aircraft.alpha").min() < s["alpha_max_rad"]
 
 

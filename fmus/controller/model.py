@@ -37,13 +37,13 @@ Cascade, outer to inner, each loop several times faster than the one around it:
    the rotation of the airspeed vector comes from the measured acceleration.
 5. Winch (:mod:`.winch`): PI on the ground force error with load feed-forward,
    acceleration bound and a reel-speed floor per phase (traction -5 m/s,
-   transition -5 m/s, no reeling in below ``tether_length_floor``).
+   transition -8 m/s, no reeling in below ``tether_length_floor``).
 
 Avoidance (paper step C): while ``upset_flag`` is set, F_set drops to
 ``force_set_avoidance`` (shaped with ``avoidance_bandwidth``); it returns to
 the phase's set point once the flag is clear and F_ground <= ``avoidance_exit_force``.
 The paper exits at 1.2 x 10 N; a hanging tether of several hundred metres
-alone keeps the ground tension above that (0.0046 kg/m x 750 m x g = 34 N), so
+alone keeps the ground tension above that (0.0046 kg/m x 800 m x g = 36 N), so
 the exit is a parameter, 60 N by default.
 """
 
@@ -90,8 +90,8 @@ class PumpingCycleController:
         Parameter("phi_0", 75.0 * DEG, "rad", "path elevation at the start of the transition"),
         Parameter("phi_set", 30.0 * DEG, "rad", "path elevation in traction"),
         Parameter("omega_0r", 0.05, "rad/s", "bandwidth of the path rotation"),
-        Parameter("tether_length_max", 750.0, "m", "tether length that ends the traction"),
-        Parameter("tether_length_min", 300.0, "m", "tether length at the re-entry waypoint"),
+        Parameter("tether_length_max", 800.0, "m", "tether length that ends the traction"),
+        Parameter("tether_length_min", 350.0, "m", "tether length at the re-entry waypoint"),
         Parameter("transition_end", 0.9, "1", "fraction of the path rotation (and of the "
                   "set-point rise) after which the transition counts as traction"),
         # set points
@@ -136,8 +136,9 @@ class PumpingCycleController:
         Parameter("ki", 0.03, "m/s", "winch: integral gain on the ground force error"),
         Parameter("reel_speed_min_traction", -5.0, "m/s", "winch: reel-speed floor in "
                   "traction"),
-        Parameter("reel_speed_min_transition", -5.0, "m/s", "winch: reel-speed floor in the "
-                  "transition to traction (reeling in keeps the tension while the path rotates)"),
+        Parameter("reel_speed_min_transition", -8.0, "m/s", "winch: reel-speed floor in the "
+                  "transition to traction (reeling in keeps the tension and the airspeed while "
+                  "the slow wing climbs to the rotated path)"),
         Parameter("tether_length_floor", 200.0, "m", "winch: no reeling in below this length "
                   "(floor 0 m/s in every mode)"),
         Parameter("torque_limit", 400.0, "N.m", "drum torque limit"),
