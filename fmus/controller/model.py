@@ -18,21 +18,21 @@ Cascade, outer to inner, each loop several times faster than the one around it:
    overrun it by the increment of the previous half figure of eight (paper).
    ``cycle_count`` rises at each end of retraction.
 2. Guidance (:mod:`.guidance`) -> course and path-angle rate pseudo-controls.
-3. Path loop (:mod:`.inversion`): bank and angle of attack from the tether
-   force **set point** (paper Eqs. bank_set, alpha_set). When the wing cannot
-   give the tension and the commanded turn together, the tension gives way
-   (lift priority for the path). In traction the flight loop asks for
-   (1 + margin) F_set while the winch regulates F_set; the margin adapts
-   slowly (integral of alpha_set - ``alpha_traction``) so that on average the
-   wing keeps a lift reserve for the turns and the winch, not the angle of
-   attack, sets the reel-out speed (the two force loops would otherwise leave
-   the reel speed undetermined). A ground tension above F_set lowers the
-   force asked of the wing by ``force_excess_gain`` times the excess: the
-   winch's +-5 m/s2 cannot reverse a reel-in quickly enough for the dives
-   through the middle of the figure, the angle of attack can. The airspeed
-   enters through a 2 rad/s
-   low-pass, so the inversion does not cancel the wing's force-speed damping
-   of the tether's axial mode (about 1 Hz). Retraction uses the measured force.
+3. Path loop (:mod:`.inversion`): bank and angle of attack from the tether force
+   **set point** (paper Eqs. bank_set, alpha_set). When the wing cannot give the
+   tension and the commanded turn together within the C_L of
+   ``lift_priority_alpha``, the tension gives way (lift priority for the path).
+   In traction the flight loop asks for (1 + margin) F_set while the winch
+   regulates F_set; the margin adapts slowly (integral of alpha_set -
+   ``alpha_traction``) so that on average the wing keeps a lift reserve for the
+   turns and the winch, not the angle of attack, sets the reel-out speed (the
+   two force loops would otherwise leave the reel speed undetermined). A ground
+   tension above F_set lowers the force asked of the wing by
+   ``force_excess_gain`` times the excess: the winch's +-5 m/s2 cannot reverse a
+   reel-in quickly enough for the dives through the middle of the figure, the
+   angle of attack can. The airspeed enters through a 2 rad/s low-pass, so the
+   inversion does not cancel the wing's force-speed damping of the tether's
+   axial mode (about 1 Hz). Retraction uses the measured force.
 4. Attitude and rate loops (:mod:`.flight`): NDI with pseudo-control hedging;
    the rotation of the airspeed vector comes from the measured acceleration.
 5. Winch (:mod:`.winch`): PI on the ground force error with load feed-forward,
@@ -121,6 +121,11 @@ class PumpingCycleController:
                   "inversion: above it the wing keeps its natural force-speed damping of the "
                   "tether's axial mode (about 1 Hz) instead of cancelling it"),
         Parameter("alpha_max", 9.0 * DEG, "rad", "largest angle-of-attack set point"),
+        Parameter("lift_priority_alpha", 10.0 * DEG, "rad", "the tension gives way to the "
+                  "commanded turn only where the inversion needs more lift than C_L at this "
+                  "angle; above alpha_max the set point saturates first and the winch holds "
+                  "the tension (giving way earlier left the slow wing without tension and "
+                  "airspeed in the transition)"),
         Parameter("bank_max_traction", 80.0 * DEG, "rad", "bank limit in traction"),
         Parameter("bank_max_retraction", 45.0 * DEG, "rad", "bank limit outside traction"),
         # attitude and rate loops
@@ -177,7 +182,7 @@ class PumpingCycleController:
         self._alpha_model = ReferenceModel(self.omega_attitude)
         self._hedge = np.zeros(3)
         self._airspeed_filtered = self.airspeed
-        self._lift_max = lift_coefficient(self.alpha_max)
+        self._lift_max = lift_coefficient(self.lift_priority_alpha)
         self.flight_mode = int(self.initial_mode)
         self.cycle_count = 0
         self.path_s = TRIGGER_POINTS[0]
