@@ -14,6 +14,7 @@ from kiteguard.fmus.controller.inversion import (
     G,
     alpha_for_lift,
     bank_and_lift,
+    force_within_lift,
     lift_coefficient,
     rotation_ko,
     tether_force_set_k,
@@ -68,3 +69,23 @@ def test_alpha_for_lift_inverts_the_lift_curve() -> None:
     for a in alphas[1:-1:7]:
         assert alpha_for_lift(lift_coefficient(a)) == pytest.approx(a, abs=1e-10)
     assert alpha_for_lift(10.0) == ALPHA_MAX and alpha_for_lift(-10.0) == ALPHA_MIN
+
+
+def test_lift_priority_gives_up_just_enough_tension_for_the_turn() -> None:
+    """Lift priority: a tension the lift budget cannot carry with the turn is cut to the
+    largest one it can, whose inversion needs exactly that C_L; a larger budget (the
+    controller's ``lift_priority_alpha``) keeps more of it."""
+    position = np.array([300.0, -200.0, -250.0])
+    turn = (-0.5, 0.0, 27.0, math.radians(100.0), 0.0, position)  # a tight turn at a lobe tip
+    for alpha in (math.radians(9.0), math.radians(10.0)):
+        budget = lift_coefficient(alpha)
+        granted = force_within_lift(*turn, 1600.0, 27.0, MASS, RHO, budget)
+        assert 0.0 < granted < 1600.0
+        _, lift = bank_and_lift(*turn, granted, 27.0, MASS, RHO, math.pi)
+        assert lift == pytest.approx(budget, rel=1e-9)
+    low = force_within_lift(*turn, 1600.0, 27.0, MASS, RHO, lift_coefficient(math.radians(9.0)))
+    high = force_within_lift(*turn, 1600.0, 27.0, MASS, RHO, lift_coefficient(math.radians(10.0)))
+    assert high > low
+    # a set point within the budget is left alone
+    easy = (0.0, 0.0, 30.0, math.radians(100.0), 0.0, position)
+    assert force_within_lift(*easy, 500.0, 30.0, MASS, RHO, lift_coefficient(ALPHA_MAX)) == 500.0
