@@ -77,15 +77,14 @@ def test_lift_priority_gives_up_just_enough_tension_for_the_turn() -> None:
     controller's ``lift_priority_alpha``) keeps more of it."""
     position = np.array([300.0, -200.0, -250.0])
     turn = (-0.5, 0.0, 27.0, math.radians(100.0), 0.0, position)  # a tight turn at a lobe tip
+    granted = []
     for alpha in (math.radians(9.0), math.radians(10.0)):
         budget = lift_coefficient(alpha)
-        granted = force_within_lift(*turn, 1600.0, 27.0, MASS, RHO, budget)
-        assert 0.0 < granted < 1600.0
-        _, lift = bank_and_lift(*turn, granted, 27.0, MASS, RHO, math.pi)
+        granted.append(force_within_lift(*turn, 1600.0, 27.0, MASS, RHO, budget))
+        assert 0.0 < granted[-1] < 1600.0
+        _, lift = bank_and_lift(*turn, granted[-1], 27.0, MASS, RHO, math.pi)
         assert lift == pytest.approx(budget, rel=1e-9)
-    low = force_within_lift(*turn, 1600.0, 27.0, MASS, RHO, lift_coefficient(math.radians(9.0)))
-    high = force_within_lift(*turn, 1600.0, 27.0, MASS, RHO, lift_coefficient(math.radians(10.0)))
-    assert high > low
+    assert granted[1] > granted[0]
     # a set point within the budget is left alone
     easy = (0.0, 0.0, 30.0, math.radians(100.0), 0.0, position)
     assert force_within_lift(*easy, 500.0, 30.0, MASS, RHO, lift_coefficient(ALPHA_MAX)) == 500.0
