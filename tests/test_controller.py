@@ -221,9 +221,11 @@ def test_length_limit_between_the_turn_points_waits_for_the_next_one() -> None:
     assert c.flight_mode == TO_RETRACTION
 
 
-def test_nominal_start_is_the_controllers_re_entry_waypoint() -> None:
-    """nominal.yaml's initial state follows from the controller's path parameters."""
-    scenario = load_scenario("nominal")
+@pytest.mark.parametrize("name", ["nominal", "endurance", "default"])
+def test_nominal_start_is_the_controllers_re_entry_waypoint(name: str) -> None:
+    """The initial state of nominal.yaml and of the scenarios that copy it follows from the
+    controller's path parameters."""
+    scenario = load_scenario(name)
     aircraft = scenario.components["aircraft"].parameters
     c = PumpingCycleController()
     c.initialize()
