@@ -3,6 +3,7 @@ machine on hand-made inputs, and the closed loop through FMI (one cycle, the avo
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -78,12 +79,14 @@ def test_right_of_the_path_the_error_is_positive_and_the_guidance_steers_left() 
     assert math.asin(-(u @ right)) == pytest.approx(math.atan(offset / 0.1), abs=2e-3)
 
 
-def test_the_radial_velocity_wanted_is_the_reel_speed() -> None:
+def test_the_radial_velocity_wanted_is_the_reel_out_speed_and_none_while_reeling_in() -> None:
     s, r = 0.7, 400.0
     q, t, _ = path_w(s, A, B, PHI)
     t_hat = t / np.linalg.norm(t)
     u, _, _ = traction_direction(q * r, t_hat * 30.0, 5.0, *path_w(s, A, B, PHI), 0.1, 1.0)
     assert u @ q == pytest.approx(5.0 / math.hypot(30.0, 5.0), rel=1e-9)
+    u, _, _ = traction_direction(q * r, t_hat * 30.0, -8.0, *path_w(s, A, B, PHI), 0.1, 1.0)
+    assert u @ q == pytest.approx(0.0, abs=1e-12)  # the tether, not the aircraft, comes in
 
 
 def test_line_guidance_points_along_the_line_and_back_onto_it() -> None:
@@ -165,6 +168,75 @@ def test_saturated_allocation_reports_what_the_surfaces_can_do() -> None:
     assert achieved[0] < 60.0  # the shortfall is what pseudo-control hedging removes
 
 
+def _crosswind_controller() -> tuple[PumpingCycleController, np.ndarray, np.ndarray]:
+    """A controller in traction, started on one step of crosswind flight at 30 m/s, with
+    the unit vectors along the tether and across it (perpendicular to the velocity)."""
+    c = PumpingCycleController()
+    c.airspeed, c.tether_length, c.tether_force_ground = 30.0, 500.0, 1600.0
+    c.initial_mode = TRACTION
+    c.initialize()
+    p = np.array([-380.0, -100.0, -300.0])  # downwind is -x_O (wind towards north = 0)
+    radial = p / np.linalg.norm(p)
+    velocity = np.cross(radial, [0.0, 0.0, 1.0])
+    velocity *= 30.0 / np.linalg.norm(velocity)
+    for axis, value in zip("xyz", p, strict=True):
+        setattr(c, f"position_O_{axis}", value)
+    for axis, value in zip("xyz", velocity, strict=True):
+        setattr(c, f"velocity_O_{axis}", value)
+    c.quat_w, c.quat_x, c.quat_y, c.quat_z = euler_to_quat(
+        0.0, 0.0, math.atan2(velocity[1], velocity[0]))
+    c.alpha = 0.05
+    c.step(0.0, 0.01)
+    across = np.cross(radial, velocity / 30.0)
+    return c, radial, across
+
+
+def _surfaces_after_accel(c: PumpingCycleController, accel_o: np.ndarray) -> np.ndarray:
+    c.accel_O_x, c.accel_O_y, c.accel_O_z = accel_o
+    c.step(0.01, 0.01)
+    return np.array([c.delta_a_cmd, c.delta_e_cmd, c.delta_r_cmd])
+
+
+def test_the_body_does_not_follow_a_fast_swing_along_the_tether() -> None:
+    """The kinematic inversion low-passes the along-tether acceleration (accel_bandwidth),
+    so the angle of attack can swing with the tether's axial mode and the lift damps it;
+    the acceleration across the tether passes unchanged."""
+    c, radial, across = _crosswind_controller()
+    unfiltered = copy.deepcopy(c)
+    unfiltered.accel_bandwidth = math.inf
+    response = {}
+    for name, controller in (("filtered", c), ("unfiltered", unfiltered)):
+        for push, direction in (("along", radial), ("across", across)):
+            probe, still = copy.deepcopy(controller), copy.deepcopy(controller)
+            response[name, push] = _surfaces_after_accel(probe, 2.0 * direction) \
+                - _surfaces_after_accel(still, np.zeros(3))
+    along = np.linalg.norm(response["unfiltered", "along"])
+    assert along > 1e-4  # the body would follow the swing
+    factor = 1.0 - math.exp(-c.accel_bandwidth * 0.01)
+    np.testing.assert_allclose(response["filtered", "along"],
+                               factor * response["unfiltered", "along"], rtol=0.05)
+    np.testing.assert_allclose(response["filtered", "across"], response["unfiltered", "across"],
+                               rtol=1e-9, atol=1e-15)
+
+
+def test_airspeed_reserve_slows_the_reel_out_only_where_the_turn_needs_more_lift() -> None:
+    c, _, _ = _crosswind_controller()
+    c.tether_force_set = c.force_set_traction
+    chi, gamma = course_and_path_angle(c._v)
+    c._path_loop(0.01, 0.0, 0.0, chi, gamma)  # straight on: lift to spare
+    assert c._accel_max == math.inf
+    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # a turn C_L(alpha_max) cannot carry at 1.6 kN
+    assert c._accel_max < 0.0
+    c.tether_force_ground = 1.11 * c.tether_force_set
+    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # not 10 % above the set point: tension first
+    assert c._accel_max == math.inf
+    c.tether_force_ground = c.tether_force_set
+    c.upset_flag = True
+    c._set_point(0.01)
+    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # not while avoiding an upset
+    assert c._accel_max == math.inf
+
+
 # -- winch ------------------------------------------------------------------------------------
 def test_winch_compensates_the_load_and_bounds_the_acceleration() -> None:
     r = 0.1
@@ -187,6 +259,23 @@ def test_winch_reel_speed_floor_stops_reeling_in() -> None:
     tau = winch.torque(0.01, 100.0, 1600.0, -6.0, -5.0)
     pi = tau + 0.1 * 100.0 - FRICTION * -6.0 / 0.1
     assert pi > 0.0
+
+
+def test_winch_acceleration_ceiling_slows_the_reel_out_and_the_floor_still_wins() -> None:
+    r = 0.1
+    winch = WinchForceControl(kp=0.1, ki=0.03, torque_limit=400.0, drum_radius=r)
+
+    def pi_part(force: float, speed: float, floor: float, ceiling: float) -> float:
+        tau = winch.torque(0.01, force, 1600.0, speed, floor, ceiling)
+        return tau + r * force - FRICTION * speed / r
+
+    # tension above the set point asks for reel-out acceleration; the ceiling turns it round
+    assert pi_part(1700.0, 6.0, -5.0, math.inf) > 0.0
+    winch.reset()
+    assert pi_part(1700.0, 6.0, -5.0, -2.0) == pytest.approx(DRUM_INERTIA * -2.0 / r)
+    assert winch.integral == 0.0  # anti-windup: frozen at the ceiling
+    # at the reel-speed floor the floor's speed loop wins over the ceiling
+    assert pi_part(1700.0, -6.0, -5.0, -2.0) > 0.0
 
 
 # -- state machine ----------------------------------------------------------------------------
@@ -219,6 +308,21 @@ def test_length_limit_between_the_turn_points_waits_for_the_next_one() -> None:
     c.flight_mode, c.tether_length, c.path_s = TRACTION, c.tether_length_max + 1.0, 0.3
     c._check_retraction(0.31)
     assert c.flight_mode == TO_RETRACTION
+
+
+def test_off_the_path_the_tether_length_limit_starts_the_retraction_where_the_aircraft_is(
+) -> None:
+    c = PumpingCycleController()
+    c.initialize()
+    c._p[:] = (-700.0, -150.0, -400.0)
+    c.flight_mode, c.path_s = TO_RETRACTION, 1.9  # past the limit, never reaching pi/2
+    c.tether_length = c.tether_length_limit - 1.0
+    c._check_retraction(1.9)
+    assert c.flight_mode == TO_RETRACTION
+    c.tether_length = c.tether_length_limit
+    c._check_retraction(1.9)
+    assert c.flight_mode == RETRACTION and c._trigger_s == math.pi / 2
+    np.testing.assert_allclose(c._line_start, c._p)  # the glide path starts where it is
 
 
 @pytest.mark.parametrize("name", ["nominal", "endurance", "default"])

@@ -12,6 +12,7 @@ from kiteguard.fmus.controller.inversion import (
     ALPHA_MAX,
     ALPHA_MIN,
     G,
+    airspeed_missing,
     alpha_for_lift,
     bank_and_lift,
     force_within_lift,
@@ -88,3 +89,15 @@ def test_lift_priority_gives_up_just_enough_tension_for_the_turn() -> None:
     # a set point within the budget is left alone
     easy = (0.0, 0.0, 30.0, math.radians(100.0), 0.0, position)
     assert force_within_lift(*easy, 500.0, 30.0, MASS, RHO, lift_coefficient(ALPHA_MAX)) == 500.0
+
+
+def test_airspeed_missing_gives_the_lift_force_at_the_largest_c_l() -> None:
+    """The airspeed reserve: at v + dv the budget C_L gives the lift force the turn needs at v."""
+    position = np.array([300.0, -200.0, -250.0])
+    turn = (-0.5, 0.0, 27.0, math.radians(100.0), 0.0, position)  # as in the lift-priority test
+    v, budget = 27.0, lift_coefficient(ALPHA_MAX)
+    _, needed = bank_and_lift(*turn, 1600.0, v, MASS, RHO, math.pi)
+    assert needed > budget
+    dv = airspeed_missing(needed, budget, v)
+    assert budget * (v + dv) ** 2 == pytest.approx(needed * v * v, rel=1e-12)
+    assert airspeed_missing(0.9 * budget, budget, v) == 0.0

@@ -7,9 +7,12 @@ delta; the path tangent is transported from q_C to the aircraft; the
 commanded heading in the tangential plane tau is that tangent's heading plus
 the intercept angle atan(-e / delta_0), e the signed error (positive right of
 the path). The desired velocity is that heading in the tangential plane plus
-the measured radial (reel-out) velocity, so the commanded path keeps the
-aircraft on the sphere that the winch moves (the radial velocity wanted is
-the reel speed, so a slack tether is taken up again). The feed-forward
+the radial velocity of the reel-out, so the commanded path keeps the
+aircraft on the sphere that the winch moves (a slack tether is taken up
+again). While the winch reels in, the radial velocity wanted is zero: an
+aircraft that followed the winch inwards would never let the tether take up
+tension (the transition, where the reel-in is to keep tension and airspeed,
+lost both that way). The feed-forward
 rate of the flight direction is the path's own 3-D curvature times the
 speed, d u / dt = v kappa, which includes the sphere's curvature (the turn
 that keeps a path on the sphere).
@@ -79,9 +82,9 @@ def traction_direction(p_w: np.ndarray, v_w: np.ndarray, v_radial: float, q: np.
     ``q``, ``t``, ``t2`` are the closest path point (:func:`.path.closest_s`) on
     the unit sphere, the tangent and its derivative there (:func:`.path.path_w`),
     ``lookahead`` delta_0 as an angle, ``direction`` +1 to fly towards growing
-    s, -1 towards falling s, ``v_radial`` the radial speed wanted (the reel
-    speed: the sphere moves with the tether). e_p is the signed great-circle
-    distance to the path, positive right of it.
+    s, -1 towards falling s, ``v_radial`` the reel speed (the sphere moves
+    with the tether; reeling in, negative, asks for no radial speed). e_p is
+    the signed great-circle distance to the path, positive right of it.
     """
     r = np.linalg.norm(p_w)
     p_hat = p_w / r
@@ -102,7 +105,7 @@ def traction_direction(p_w: np.ndarray, v_w: np.ndarray, v_radial: float, q: np.
     v_measured = v_w @ p_hat
     v_tangential = math.sqrt(max(v_w @ v_w - v_measured * v_measured, 1.0))
     desired = (math.cos(heading) * x_tau + math.sin(heading) * y_tau) * v_tangential \
-        + p_hat * v_radial
+        + p_hat * max(v_radial, 0.0)
     u = desired / np.linalg.norm(desired)
     # 3-D curvature of the path r q(s): (t' - (t' . t_hat) t_hat) / (r |t|^2)
     t_norm2 = t @ t

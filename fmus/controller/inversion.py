@@ -110,3 +110,12 @@ def alpha_for_lift(lift: float) -> float:
         else:
             high = middle
     return 0.5 * (low + high)
+
+
+@njit(cache=True)
+def airspeed_missing(lift: float, lift_max: float, airspeed: float) -> float:
+    """Airspeed to add (m/s) so that C_L ``lift_max`` gives the lift force C_L ``lift`` gives now.
+
+    Lift grows with C_L v^2: lift v^2 = lift_max (v + dv)^2. Zero when ``lift`` <= ``lift_max``.
+    """
+    return airspeed * (math.sqrt(lift / lift_max) - 1.0) if lift > lift_max else 0.0

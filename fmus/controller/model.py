@@ -15,7 +15,10 @@ Cascade, outer to inner, each loop several times faster than the one around it:
    winch reeling in at the retraction force; it ends at the waypoint or at the
    minimum tether length, whichever comes first). Retraction is triggered at
    s = pi/2 or 3 pi/2 once the tether is at its maximum length or would
-   overrun it by the increment of the previous half figure of eight (paper).
+   overrun it by the increment of the previous half figure of eight (paper);
+   an aircraft blown off the path that never reaches those points is brought
+   back by retracting where it is once the tether reaches
+   ``tether_length_limit``.
    ``cycle_count`` rises at each end of retraction.
 2. Guidance (:mod:`.guidance`) -> course and path-angle rate pseudo-controls.
 3. Path loop (:mod:`.inversion`): bank and angle of attack from the tether force
@@ -32,12 +35,23 @@ Cascade, outer to inner, each loop several times faster than the one around it:
    reel-in quickly enough for the dives through the middle of the figure, the
    angle of attack can. The airspeed enters through a 2 rad/s low-pass, so the
    inversion does not cancel the wing's force-speed damping of the tether's
-   axial mode (about 1 Hz). Retraction uses the measured force.
+   axial mode (about 1 Hz). Where the wing needs more lift than C_L(alpha_max)
+   gives (a tight turn at the set-point tension), the winch is told to slow
+   the reel-out in proportion to the airspeed missing (airspeed reserve):
+   more airspeed, not less tension, is what lets the wing turn. (Lowering the
+   winch set point instead reels out faster, which takes airspeed away.) The
+   reserve yields once the tension is 10 % above F_set: tension before path.
+   Retraction uses the measured force.
 4. Attitude and rate loops (:mod:`.flight`): NDI with pseudo-control hedging;
-   the rotation of the airspeed vector comes from the measured acceleration.
+   the rotation of the airspeed vector comes from the measured acceleration,
+   whose part along the tether passes a 2 rad/s low-pass: on the tether's
+   axial mode the aircraft swings along the tether, nearly along its lift,
+   and if the body followed that swing the angle of attack would stay put
+   and the lift could not damp it (the mode then rang at +-400 N).
 5. Winch (:mod:`.winch`): PI on the ground force error with load feed-forward,
-   acceleration bound and a reel-speed floor per phase (traction -5 m/s,
-   transition -8 m/s, no reeling in below ``tether_length_floor``).
+   acceleration bound, the airspeed reserve's acceleration ceiling and a
+   reel-speed floor per phase (traction -5 m/s, transition -8 m/s, no reeling
+   in below ``tether_length_floor``).
 
 Avoidance (paper step C): while ``upset_flag`` is set, F_set drops to
 ``force_set_avoidance`` (shaped with ``avoidance_bandwidth``); it returns to
@@ -65,7 +79,14 @@ from .guidance import (
     traction_direction,
     wrap,
 )
-from .inversion import ALPHA_MIN, alpha_for_lift, bank_and_lift, force_within_lift, lift_coefficient
+from .inversion import (
+    ALPHA_MIN,
+    airspeed_missing,
+    alpha_for_lift,
+    bank_and_lift,
+    force_within_lift,
+    lift_coefficient,
+)
 from .path import PathRotation, closest_s, elevation_gap, path_w
 from .winch import WinchForceControl
 
@@ -91,6 +112,9 @@ class PumpingCycleController:
         Parameter("phi_set", 30.0 * DEG, "rad", "path elevation in traction"),
         Parameter("omega_0r", 0.05, "rad/s", "bandwidth of the path rotation"),
         Parameter("tether_length_max", 800.0, "m", "tether length that ends the traction"),
+        Parameter("tether_length_limit", 850.0, "m", "retraction starts wherever the aircraft "
+                  "is once the tether reaches this length (an aircraft off the path may never "
+                  "reach the trigger points)"),
         Parameter("tether_length_min", 350.0, "m", "tether length at the re-entry waypoint"),
         Parameter("transition_end", 0.9, "1", "fraction of the path rotation (and of the "
                   "set-point rise) after which the transition counts as traction"),
@@ -110,12 +134,18 @@ class PumpingCycleController:
         Parameter("force_excess_gain", 0.5, "1", "traction: the path loop asks for this "
                   "much less force per N of ground tension above the set point (the wing "
                   "sheds a load peak faster than the acceleration-limited winch)"),
+        Parameter("airspeed_reserve_gain", 1.0, "1/s", "traction: where the path loop needs "
+                  "more lift than C_L(alpha_max), the winch slows the reel-out at this gain "
+                  "times the airspeed missing (0: off)"),
+        Parameter("airspeed_reserve_tension", 1.1, "1", "traction: the airspeed reserve acts "
+                  "only while the ground tension is at most this times F_set (above, the "
+                  "tension has priority and the winch may reel out)"),
         Parameter("launch_throttle", 1.0, "1", "propeller throttle in launch"),
         # guidance and path loop
-        Parameter("lookahead", 70.0, "m", "intercept distance delta_0 r of the traction guidance"),
+        Parameter("lookahead", 60.0, "m", "intercept distance delta_0 r of the traction guidance"),
         Parameter("lookahead_line", 100.0, "m", "look-ahead distance of the straight-line "
                   "guidance"),
-        Parameter("k_chi", 1.0, "1/s", "course gain"),
+        Parameter("k_chi", 1.5, "1/s", "course gain"),
         Parameter("k_gamma", 1.0, "1/s", "path-angle gain"),
         Parameter("airspeed_bandwidth", 2.0, "rad/s", "low-pass of the airspeed in the "
                   "inversion: above it the wing keeps its natural force-speed damping of the "
@@ -135,6 +165,9 @@ class PumpingCycleController:
         Parameter("rate_limit", 50.0 * DEG, "rad/s", "body-rate command limit"),
         Parameter("bank_rate_limit", 30.0 * DEG, "rad/s", "rate limit of the bank reference "
                   "(below the body-rate limit, so the roll can follow it)"),
+        Parameter("accel_bandwidth", 2.0, "rad/s", "low-pass of the along-tether part of "
+                  "the measured acceleration in the kinematic inversion (the body does not "
+                  "follow the swing on the tether's axial mode, so the lift damps it)"),
         Parameter("k_rate", 15.0, "1/s", "rate-loop gain"),
         # winch
         Parameter("kp", 0.1, "m", "winch: torque per N of ground force error"),
@@ -182,7 +215,10 @@ class PumpingCycleController:
         self._alpha_model = ReferenceModel(self.omega_attitude)
         self._hedge = np.zeros(3)
         self._airspeed_filtered = self.airspeed
+        self._a_radial_filtered = 0.0
         self._lift_max = lift_coefficient(self.lift_priority_alpha)
+        self._lift_alpha_max = lift_coefficient(self.alpha_max)
+        self._accel_max = math.inf
         self.flight_mode = int(self.initial_mode)
         self.cycle_count = 0
         self.path_s = TRIGGER_POINTS[0]
@@ -255,7 +291,8 @@ class PumpingCycleController:
         else:
             floor = SPEED_MIN
         self.winch_torque_cmd = self._winch.torque(
-            h, self.tether_force_ground, self.tether_force_set, self.reel_speed, floor)
+            h, self.tether_force_ground, self.tether_force_set, self.reel_speed, floor,
+            self._accel_max)
 
     def _guidance(self, h: float, p_w: np.ndarray, v_w: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -299,6 +336,9 @@ class PumpingCycleController:
                 return
         if self.flight_mode != TO_RETRACTION and length >= self.tether_length_max:
             self.flight_mode = TO_RETRACTION
+        elif self.flight_mode == TO_RETRACTION and length >= self.tether_length_limit:
+            self._trigger_s = min(TRIGGER_POINTS, key=lambda p: abs(wrap(self.path_s - p)))
+            self._enter(RETRACTION)
 
     def _rotation_progress(self) -> float:
         """How far the path rotation has come: 0 at phi_0, 1 at phi_set."""
@@ -340,6 +380,14 @@ class PumpingCycleController:
             self.airspeed - self._airspeed_filtered)
         limit = self.bank_max_traction if traction else self.bank_max_retraction
         airspeed = max(self._airspeed_filtered, 5.0)
+        self._accel_max = math.inf
+        if traction and not self._avoiding and self.tether_force_ground \
+                <= self.airspeed_reserve_tension * self.tether_force_set:  # airspeed reserve
+            needed = bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force, airspeed,
+                                   MASS, self.rho, limit)[1]
+            missing = airspeed_missing(needed, self._lift_alpha_max, airspeed)
+            if missing > 0.0:
+                self._accel_max = -self.airspeed_reserve_gain * missing
         force = force_within_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force, airspeed,
                                   MASS, self.rho, self._lift_max)
         self.mu_a_set, lift = bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force,
@@ -353,7 +401,8 @@ class PumpingCycleController:
         """Reference models, attitude NDI to body rates, rate NDI to surfaces, hedging.
 
         The rotation of the airspeed vector enters the kinematic inversion from the
-        measured acceleration (d u / dt = a_perp / v_a, wind rate neglected).
+        measured acceleration (d u / dt = a_perp / v_a, wind rate neglected), its
+        along-tether part low-passed at ``accel_bandwidth``.
         """
         mu = bank_angle(self._q, self.alpha, self.beta)
         hedge_mu = self._hedge[0] * math.cos(self.alpha) + self._hedge[2] * math.sin(self.alpha)
@@ -365,7 +414,12 @@ class PumpingCycleController:
         nu_beta = -self.k_beta * self.beta
         va = max(math.sqrt(self._air @ self._air), 1.0)
         u = self._air / va
-        chi_dot, gamma_dot = angle_rates(u, (self._a - (self._a @ u) * u) / va)
+        radial = self._p / math.sqrt(self._p @ self._p)
+        a_radial = self._a @ radial
+        self._a_radial_filtered += (1.0 - math.exp(-self.accel_bandwidth * h)) * (
+            a_radial - self._a_radial_filtered)
+        a = self._a + (self._a_radial_filtered - a_radial) * radial
+        chi_dot, gamma_dot = angle_rates(u, (a - (a @ u) * u) / va)
         _, gamma_a = course_and_path_angle(u)
         omega_cmd = body_rate_command(nu_mu, nu_alpha, nu_beta, chi_dot, gamma_dot, mu, gamma_a,
                                       self.alpha, self.beta)

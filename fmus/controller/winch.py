@@ -14,10 +14,15 @@ is frozen while the bound is active (anti-windup). A reel-speed floor
 (0 m/s in traction) keeps the force loop from reeling in to build tension
 where the aircraft cannot make any (high on the sphere in the transition):
 below the floor the PI output is replaced by a speed loop that accelerates
-back to it.
+back to it. An acceleration ceiling, set by the controller where the wing
+needs more airspeed for its turn (the airspeed reserve), caps the reel-out
+acceleration the PI may ask for, with the integral frozen there too; the
+floor has the last word.
 """
 
 from __future__ import annotations
+
+import math
 
 from ..tether_winch.model import ACCEL_LIMIT, FRICTION, INERTIA  # the feed-forward's drum model
 
@@ -36,16 +41,22 @@ class WinchForceControl:
         self.integral = 0.0
 
     def torque(self, h: float, force_ground: float, force_set: float, reel_speed: float,
-               speed_min: float) -> float:
-        """Advance the integral by h and return the drum torque command (N m)."""
+               speed_min: float, accel_max: float = math.inf) -> float:
+        """Advance the integral by h and return the drum torque command (N m).
+
+        ``speed_min`` is the reel-speed floor (m/s), ``accel_max`` the ceiling on
+        the reel-out acceleration (m/s2) the PI part may ask for.
+        """
         r = self.drum_radius
         error = force_ground - force_set
         floor = INERTIA / r * self.SPEED_GAIN * (speed_min - reel_speed)
+        ceiling = min(INERTIA / r * accel_max, self.bound)
         candidate = self.integral + self.ki * error * h
         unbounded = self.kp * error + candidate
-        if (abs(unbounded) < self.bound and unbounded > floor) \
+        if (-self.bound < unbounded < ceiling and unbounded > floor) \
                 or abs(candidate) < abs(self.integral):
             self.integral = candidate
-        pi = min(max(self.kp * error + self.integral, floor, -self.bound), self.bound)
+        pi = min(max(min(self.kp * error + self.integral, ceiling), floor, -self.bound),
+                 self.bound)
         tau = -r * force_ground + FRICTION * reel_speed / r + pi
         return min(max(tau, -self.torque_limit), self.torque_limit)
