@@ -227,6 +227,10 @@ def test_airspeed_reserve_slows_the_reel_out_only_where_the_turn_needs_more_lift
     assert c._accel_max == math.inf
     c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # a turn C_L(alpha_max) cannot carry at 1.6 kN
     assert c._accel_max < 0.0
+    c.airspeed_reserve_gain = 0.0
+    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # switched off
+    assert c._accel_max == math.inf
+    c.airspeed_reserve_gain = 1.0
     c.tether_force_ground = 1.11 * c.tether_force_set
     c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # not 10 % above the set point: tension first
     assert c._accel_max == math.inf

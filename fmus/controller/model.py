@@ -386,7 +386,7 @@ class PumpingCycleController:
             needed = bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force, airspeed,
                                    MASS, self.rho, limit)[1]
             missing = airspeed_missing(needed, self._lift_alpha_max, airspeed)
-            if missing > 0.0:
+            if missing > 0.0 and self.airspeed_reserve_gain > 0.0:
                 self._accel_max = -self.airspeed_reserve_gain * missing
         force = force_within_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force, airspeed,
                                   MASS, self.rho, self._lift_max)
