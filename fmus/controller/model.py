@@ -95,6 +95,11 @@ TRIGGER_POINTS = (0.5 * math.pi, 1.5 * math.pi)
 DEG = math.pi / 180.0
 
 
+def follow(value: float, target: float, bandwidth: float, h: float) -> float:
+    """One step h of the first-order filter of ``bandwidth`` (rad/s) from value to target."""
+    return value + (1.0 - math.exp(-bandwidth * h)) * (target - value)
+
+
 class PumpingCycleController:
     """Controller filling the ``controller`` role (see the module docstring)."""
 
@@ -360,7 +365,7 @@ class PumpingCycleController:
             target, bandwidth = self.force_set_traction, self.force_set_bandwidth
         else:
             target, bandwidth = self.force_set_retraction, self.force_set_bandwidth
-        self.tether_force_set += (1.0 - math.exp(-bandwidth * h)) * (target - self.tether_force_set)
+        self.tether_force_set = follow(self.tether_force_set, target, bandwidth, h)
         self.throttle_cmd = self.launch_throttle if self.flight_mode == LAUNCH else 0.0
 
     def _path_loop(self, h: float, nu_chi: float, nu_gamma: float, chi: float, gamma: float
@@ -376,8 +381,8 @@ class PumpingCycleController:
         else:
             force = self.tether_force_ground
         v_k = math.sqrt(self._v @ self._v)
-        self._airspeed_filtered += (1.0 - math.exp(-self.airspeed_bandwidth * h)) * (
-            self.airspeed - self._airspeed_filtered)
+        self._airspeed_filtered = follow(self._airspeed_filtered, self.airspeed,
+                                         self.airspeed_bandwidth, h)
         limit = self.bank_max_traction if traction else self.bank_max_retraction
         airspeed = max(self._airspeed_filtered, 5.0)
         self._accel_max = math.inf
@@ -416,8 +421,8 @@ class PumpingCycleController:
         u = self._air / va
         radial = self._p / math.sqrt(self._p @ self._p)
         a_radial = self._a @ radial
-        self._a_radial_filtered += (1.0 - math.exp(-self.accel_bandwidth * h)) * (
-            a_radial - self._a_radial_filtered)
+        self._a_radial_filtered = follow(self._a_radial_filtered, a_radial,
+                                         self.accel_bandwidth, h)
         a = self._a + (self._a_radial_filtered - a_radial) * radial
         chi_dot, gamma_dot = angle_rates(u, (a - (a @ u) * u) / va)
         _, gamma_a = course_and_path_angle(u)
