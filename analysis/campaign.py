@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.orchestrator.cycles import RUPTURE_FORCE
+from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE
 
 THRESHOLD_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
 """The paper's margins q of the threshold predictors F_t > F_t,set (1 + q)."""

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from kiteguard.fmus.monitor.svm import wind_w as wind_in_w
-from kiteguard.orchestrator.cycles import REACTION_SHIFT, RUPTURE_FORCE
+from kiteguard.orchestrator.pumping_cycles import REACTION_SHIFT, RUPTURE_FORCE
 
 Columns = Mapping[str, np.ndarray]
 

@@ -4,6 +4,5 @@ Each sub-package holds a plain, importable model module (``model.py``) and a
 thin pythonfmu slave (``slave.py``) that exposes the model under its role's
 contract (``roles/<role>.json``). Code in this package uses relative imports
 only, because the FMU build bundles it under a content-hashed package name.
+The roles themselves are the contract files in ``roles/``.
 """
-
-ROLES = ("wind", "aircraft", "tether_winch", "controller", "monitor")

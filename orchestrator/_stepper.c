@@ -1,20 +1,17 @@
 /*
- * Compiled stepping kernel of the kiteguard master.
+ * Compiled fixed-step algorithm of the kiteguard master.
  *
- * The Python side (orchestrator/master.py) lays out a "plan": one int64 array of
- * pointers and counts, one float64 array of step sizes, describing every component's
- * FMI entry points, value references, bus positions and unit transforms. This file
- * walks that plan: the Gauss-Seidel loop, the gathers and scatters between the signal
- * bus and the FMUs, the NaN/Inf check and the logging, without a Python call per step.
+ * Python (orchestrator/plan.py) fills the structures below once per System, with
+ * ctypes mirrors of the same layout; this file walks them: the Gauss-Seidel loop, the
+ * gathers and scatters between the signal bus and the components, the noise feed, the
+ * NaN/Inf check and the row recorder, without a Python call per step for FMU slaves.
+ *
+ * Two kinds of slave:
+ *   SLAVE_FMU        an FMI 2.0 co-simulation instance: fmi2Set*, fmi2DoStep, fmi2Get*
+ *                    through its entry points, with a unit transform per variable;
+ *   SLAVE_IN_PROCESS a built-in model object: its float64 `inputs` are copied from the
+ *                    bus, its Python `step(t, h)` is called, its `outputs` copied back.
  * The GIL stays held: pythonfmu slaves re-enter it with PyGILState_Ensure.
- *
- * Plan layout (int64 words):
- *   header: bus, theta, theta_rows, log, log_index, log_columns, log_every, bus_size,
- *           components
- *   per component: handle, every, doStep, n_set, n_get, then n_set + n_get groups
- *   per group:     kind, function, vrs, n, values, bus_index, scale, offset
- *                  kind: 0 Real, 1 Integer, 2 Boolean; scale/offset 0 when identity
- * Step plan (float64): h, then each component's own step size.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -22,167 +19,303 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/* The status table, exported to Python as module constants. */
+enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_NOT_FINITE = 4,
+       FAIL_EXCEPTION = 5 };
+enum { KIND_REAL = 0, KIND_INTEGER = 1, KIND_BOOLEAN = 2 };
+enum { SLAVE_FMU = 0, SLAVE_IN_PROCESS = 1 };
+enum { FMI_WARNING = 1, FMI_DISCARD = 2 };
+
 typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*set_int_fn)(void *, const unsigned int *, size_t, const int *);
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
 typedef int (*get_int_fn)(void *, const unsigned int *, size_t, int *);
 typedef int (*do_step_fn)(void *, double, double, int);
 
-enum { HEADER = 9, COMPONENT = 5, GROUP = 8 };
-enum { KIND_REAL = 0, KIND_INTEGER = 1, KIND_BOOLEAN = 2 };
-/* Failure codes returned to Python. */
-enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_NOT_FINITE = 4 };
-enum { FMI_WARNING = 1 };
+/* One fmi2Set<kind> or fmi2Get<kind> call over n variables of an FMU slave. */
+typedef struct {
+    int64_t kind;                /* KIND_* */
+    void *function;              /* fmi2SetReal, fmi2GetInteger, ... */
+    const unsigned int *vrs;     /* value references */
+    int64_t n;
+    void *values;                /* double[n] or int[n] scratch */
+    const int64_t *bus_index;    /* bus position of each variable */
+    const double *scale;         /* fmu = scale * si + offset; NULL when identity */
+    const double *offset;
+} Group;
 
-#define PTR(type, word) ((type)(intptr_t)(word))
+typedef struct {
+    int64_t kind;                /* SLAVE_* */
+    int64_t every;               /* steps every `every` base steps */
+    double step_size;
+    /* SLAVE_FMU */
+    void *handle;
+    void *do_step;
+    int64_t n_set, n_get;
+    Group *groups;               /* n_set set groups, then n_get get groups */
+    /* SLAVE_IN_PROCESS */
+    PyObject *step;              /* bound method step(t, h) */
+    double *inputs;
+    const int64_t *input_index;  /* bus position of each input */
+    int64_t n_inputs;
+    double *outputs;
+    const int64_t *output_index;
+    int64_t n_outputs;
+} Slave;
 
-static int set_group(void *handle, const int64_t *g, const double *bus)
+typedef struct {
+    double *bus;
+    int64_t bus_size;
+    double h;                    /* base step */
+    int64_t n_slaves;
+    Slave *slaves;               /* in stepping order */
+    /* noise feed: bus[noise_index + k] = theta[sample][k], sample = floor(rate t) */
+    const double *theta;
+    int64_t theta_rows, theta_columns, noise_index;
+    double noise_rate;
+    /* recorder: a row of bus[log_index] after every log_every-th base step */
+    double *log;
+    const int64_t *log_index;
+    int64_t log_columns, log_every, log_rows;
+    int64_t check_finite;
+} Plan;
+
+/* What a call returns: how far it got and, on a failure, where. */
+typedef struct {
+    int64_t steps_done, rows_done, code, slave, status, kind;
+} Outcome;
+
+static int set_group(void *handle, const Group *g, const double *bus)
 {
-    const int64_t kind = g[0], n = g[3];
-    const int64_t *index = PTR(const int64_t *, g[5]);
-    const double *scale = PTR(const double *, g[6]), *offset = PTR(const double *, g[7]);
-    const unsigned int *vrs = PTR(const unsigned int *, g[2]);
-    if (kind == KIND_REAL) {
-        double *values = PTR(double *, g[4]);
-        for (int64_t j = 0; j < n; j++)
-            values[j] = scale ? scale[j] * bus[index[j]] + offset[j] : bus[index[j]];
-        return PTR(set_real_fn, g[1])(handle, vrs, (size_t)n, values);
+    if (g->kind == KIND_REAL) {
+        double *values = g->values;
+        for (int64_t j = 0; j < g->n; j++) {
+            double x = bus[g->bus_index[j]];
+            values[j] = g->scale ? g->scale[j] * x + g->offset[j] : x;
+        }
+        return ((set_real_fn)g->function)(handle, g->vrs, (size_t)g->n, values);
     }
-    int *values = PTR(int *, g[4]);
-    for (int64_t j = 0; j < n; j++)
-        values[j] = kind == KIND_BOOLEAN ? bus[index[j]] != 0.0 : (int)bus[index[j]];
-    return PTR(set_int_fn, g[1])(handle, vrs, (size_t)n, values);
+    int *values = g->values;
+    for (int64_t j = 0; j < g->n; j++) {
+        double x = bus[g->bus_index[j]];
+        values[j] = g->kind == KIND_BOOLEAN ? x != 0.0 : (int)x;
+    }
+    return ((set_int_fn)g->function)(handle, g->vrs, (size_t)g->n, values);
 }
 
-static int get_group(void *handle, const int64_t *g, double *bus)
+static int get_group(void *handle, const Group *g, double *bus)
 {
-    const int64_t kind = g[0], n = g[3];
-    const int64_t *index = PTR(const int64_t *, g[5]);
-    const double *scale = PTR(const double *, g[6]), *offset = PTR(const double *, g[7]);
-    const unsigned int *vrs = PTR(const unsigned int *, g[2]);
     int status;
-    if (kind == KIND_REAL) {
-        double *values = PTR(double *, g[4]);
-        status = PTR(get_real_fn, g[1])(handle, vrs, (size_t)n, values);
-        for (int64_t j = 0; j < n; j++)
-            bus[index[j]] = scale ? (values[j] - offset[j]) / scale[j] : values[j];
+    if (g->kind == KIND_REAL) {
+        double *values = g->values;
+        status = ((get_real_fn)g->function)(handle, g->vrs, (size_t)g->n, values);
+        for (int64_t j = 0; j < g->n; j++)
+            bus[g->bus_index[j]] = g->scale ? (values[j] - g->offset[j]) / g->scale[j]
+                                            : values[j];
     } else {
-        int *values = PTR(int *, g[4]);
-        status = PTR(get_int_fn, g[1])(handle, vrs, (size_t)n, values);
-        for (int64_t j = 0; j < n; j++)
-            bus[index[j]] = (double)values[j];
+        int *values = g->values;
+        status = ((get_int_fn)g->function)(handle, g->vrs, (size_t)g->n, values);
+        for (int64_t j = 0; j < g->n; j++)
+            bus[g->bus_index[j]] = (double)values[j];
     }
     return status;
 }
 
-/* Offset of component c's words in the plan. */
-static int64_t component_offset(const int64_t *plan, int64_t c)
+static void fail(Outcome *out, int64_t code, int64_t slave, int64_t status, int64_t kind)
 {
-    int64_t off = HEADER;
-    for (int64_t k = 0; k < c; k++)
-        off += COMPONENT + GROUP * (plan[off + 3] + plan[off + 4]);
-    return off;
+    out->code = code;
+    out->slave = slave;
+    out->status = status;
+    out->kind = kind;
 }
 
-/* exchange(plan, component, direction): set (0) or get (1) one component's groups. */
+/* Set (direction 0) or get (1) the bus variables of one slave. */
+static int exchange_slave(const Plan *plan, int64_t c, int direction, Outcome *out)
+{
+    const Slave *s = &plan->slaves[c];
+    double *bus = plan->bus;
+    if (s->kind == SLAVE_IN_PROCESS) {
+        if (direction)
+            for (int64_t j = 0; j < s->n_outputs; j++)
+                bus[s->output_index[j]] = s->outputs[j];
+        else
+            for (int64_t j = 0; j < s->n_inputs; j++)
+                s->inputs[j] = bus[s->input_index[j]];
+        return 0;
+    }
+    const int64_t first = direction ? s->n_set : 0;
+    const int64_t last = direction ? s->n_set + s->n_get : s->n_set;
+    for (int64_t k = first; k < last; k++) {
+        const Group *g = &s->groups[k];
+        int status = direction ? get_group(s->handle, g, bus) : set_group(s->handle, g, bus);
+        if (status > FMI_WARNING) {
+            fail(out, direction ? FAIL_GET : FAIL_SET, c, status, g->kind);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* One slave's step from t: inputs in, step, outputs out. Returns 0 on success, 1 on a
+ * failure recorded in `out`, 2 when a Python exception must propagate. */
+static int step_slave(const Plan *plan, int64_t c, double t, Outcome *out)
+{
+    const Slave *s = &plan->slaves[c];
+    if (exchange_slave(plan, c, 0, out))
+        return 1;
+    if (s->kind == SLAVE_IN_PROCESS) {
+        PyObject *result = PyObject_CallFunction(s->step, "dd", t, s->step_size);
+        if (result == NULL) {
+            fail(out, FAIL_EXCEPTION, c, 0, -1);
+            if (!PyErr_ExceptionMatches(PyExc_Exception))
+                return 2;  /* KeyboardInterrupt, SystemExit: let it propagate */
+            PyErr_Clear();  /* the slave keeps the message */
+            return 1;
+        }
+        Py_DECREF(result);
+    } else {
+        int status = ((do_step_fn)s->do_step)(s->handle, t, s->step_size, 1);
+        if (status > FMI_WARNING) {
+            fail(out, FAIL_STEP, c, status, -1);
+            return 1;
+        }
+    }
+    return exchange_slave(plan, c, 1, out);
+}
+
+static void feed_noise(const Plan *plan, double t)
+{
+    if (plan->theta == NULL)
+        return;
+    int64_t sample = (int64_t)(t * plan->noise_rate + 1e-9);
+    if (sample >= plan->theta_rows)
+        sample = plan->theta_rows - 1;
+    for (int64_t k = 0; k < plan->theta_columns; k++)
+        plan->bus[plan->noise_index + k] = plan->theta[plan->theta_columns * sample + k];
+}
+
+static int bus_finite(const Plan *plan)
+{
+    double total = 0.0;
+    for (int64_t j = 0; j < plan->bus_size; j++)
+        total += plan->bus[j];
+    return isfinite(total);
+}
+
+static void record(const Plan *plan, Outcome *out)
+{
+    if (out->rows_done >= plan->log_rows)
+        return;
+    double *dst = plan->log + out->rows_done * plan->log_columns;
+    for (int64_t j = 0; j < plan->log_columns; j++)
+        dst[j] = plan->bus[plan->log_index[j]];
+    out->rows_done++;
+}
+
+static Plan *plan_of(PyObject *args, long long *a, long long *b, Outcome **out)
+{
+    unsigned long long plan_address, outcome_address;
+    if (!PyArg_ParseTuple(args, "KKLL", &plan_address, &outcome_address, a, b))
+        return NULL;
+    *out = (Outcome *)(intptr_t)outcome_address;
+    return (Plan *)(intptr_t)plan_address;
+}
+
+/* exchange(plan, outcome, slave, direction) -> code: set (0) or get (1) one slave. */
 static PyObject *exchange(PyObject *self, PyObject *args)
 {
-    unsigned long long plan_address;
-    long long c;
-    int direction;
-    if (!PyArg_ParseTuple(args, "KLi", &plan_address, &c, &direction))
+    long long c, direction;
+    Outcome *out;
+    Plan *plan = plan_of(args, &c, &direction, &out);
+    if (plan == NULL)
         return NULL;
-    const int64_t *plan = PTR(const int64_t *, plan_address);
-    double *bus = PTR(double *, plan[0]);
-    const int64_t *comp = plan + component_offset(plan, c);
-    void *handle = PTR(void *, comp[0]);
-    const int64_t n_set = comp[3], n_get = comp[4];
-    const int64_t first = direction ? n_set : 0, last = direction ? n_set + n_get : n_set;
-    for (int64_t k = first; k < last; k++) {
-        const int64_t *g = comp + COMPONENT + GROUP * k;
-        int status = direction ? get_group(handle, g, bus) : set_group(handle, g, bus);
-        if (status > FMI_WARNING)
-            return Py_BuildValue("iL", status, (long long)g[0]);
-    }
-    return Py_BuildValue("iL", 0, -1LL);
+    out->code = OK;
+    exchange_slave(plan, c, (int)direction, out);
+    return PyLong_FromLongLong(out->code);
 }
 
-/* run(plan, steps, first, last, row): base steps first..last-1; returns
- * (steps_done, row, code, component, status, kind). */
+/* run(plan, outcome, first, last) -> code: base steps first..last-1, continuing
+ * the outcome's row count; a row is recorded after every log_every-th step. */
 static PyObject *run(PyObject *self, PyObject *args)
 {
-    unsigned long long plan_address, step_address;
-    long long first, last, row;
-    if (!PyArg_ParseTuple(args, "KKLLL", &plan_address, &step_address, &first, &last, &row))
+    long long first, last;
+    Outcome *out;
+    Plan *plan = plan_of(args, &first, &last, &out);
+    if (plan == NULL)
         return NULL;
-    const int64_t *plan = PTR(const int64_t *, plan_address);
-    const double *steps = PTR(const double *, step_address);
-    double *bus = PTR(double *, plan[0]);
-    const double *theta = PTR(const double *, plan[1]);
-    const int64_t theta_rows = plan[2];
-    double *log = PTR(double *, plan[3]);
-    const int64_t *log_index = PTR(const int64_t *, plan[4]);
-    const int64_t log_columns = plan[5], log_every = plan[6], bus_size = plan[7];
-    const int64_t components = plan[8];
-    const double h = steps[0];
-
+    out->code = OK;
     for (long long i = first; i < last; i++) {
-        const double t = (double)i * h;
-        int64_t sample = (int64_t)(t * 10.0 + 1e-9);
-        if (sample >= theta_rows)
-            sample = theta_rows - 1;
-        bus[0] = theta[3 * sample];
-        bus[1] = theta[3 * sample + 1];
-        bus[2] = theta[3 * sample + 2];
-        int64_t off = HEADER;
-        for (int64_t c = 0; c < components; c++) {
-            const int64_t *comp = plan + off;
-            const int64_t n_set = comp[3], n_get = comp[4];
-            off += COMPONENT + GROUP * (n_set + n_get);
-            if (i % comp[1])
+        const double t = (double)i * plan->h;
+        out->steps_done = i;
+        feed_noise(plan, t);
+        for (int64_t c = 0; c < plan->n_slaves; c++) {
+            if (i % plan->slaves[c].every)
                 continue;
-            void *handle = PTR(void *, comp[0]);
-            const int64_t *g = comp + COMPONENT;
-            for (int64_t k = 0; k < n_set; k++, g += GROUP) {
-                int status = set_group(handle, g, bus);
-                if (status > FMI_WARNING)
-                    return Py_BuildValue("LLiLiL", i, row, FAIL_SET, (long long)c, status,
-                                         (long long)g[0]);
-            }
-            int status = PTR(do_step_fn, comp[2])(handle, t, steps[1 + c], 1);
-            if (status > FMI_WARNING)
-                return Py_BuildValue("LLiLiL", i, row, FAIL_STEP, (long long)c, status, -1LL);
-            for (int64_t k = 0; k < n_get; k++, g += GROUP) {
-                status = get_group(handle, g, bus);
-                if (status > FMI_WARNING)
-                    return Py_BuildValue("LLiLiL", i, row, FAIL_GET, (long long)c, status,
-                                         (long long)g[0]);
-            }
+            int failed = step_slave(plan, c, t, out);
+            if (failed == 2)
+                return NULL;
+            if (failed)
+                return PyLong_FromLongLong(out->code);
         }
-        double total = 0.0;
-        for (int64_t j = 0; j < bus_size; j++)
-            total += bus[j];
-        if (!isfinite(total))
-            return Py_BuildValue("LLiLiL", i + 1, row, FAIL_NOT_FINITE, -1LL, 0, -1LL);
-        if ((i + 1) % log_every == 0) {
-            double *dst = log + row * log_columns;
-            for (int64_t j = 0; j < log_columns; j++)
-                dst[j] = bus[log_index[j]];
-            row++;
+        out->steps_done = i + 1;
+        if (plan->check_finite && !bus_finite(plan)) {
+            fail(out, FAIL_NOT_FINITE, -1, 0, -1);
+            return PyLong_FromLongLong(out->code);
         }
+        if ((i + 1) % plan->log_every == 0)
+            record(plan, out);
     }
-    return Py_BuildValue("LLiLiL", last, row, OK, -1LL, 0, -1LL);
+    return PyLong_FromLongLong(out->code);
+}
+
+/* record(plan, outcome): one row of the bus now (the initial row). */
+static PyObject *record_row(PyObject *self, PyObject *args)
+{
+    long long unused_a, unused_b;
+    Outcome *out;
+    Plan *plan = plan_of(args, &unused_a, &unused_b, &out);
+    if (plan == NULL)
+        return NULL;
+    record(plan, out);
+    Py_RETURN_NONE;
+}
+
+/* Sizes of the structures, so Python can check its ctypes mirrors. */
+static PyObject *sizes(PyObject *self, PyObject *unused)
+{
+    return Py_BuildValue("{s:n,s:n,s:n,s:n}", "Group", (Py_ssize_t)sizeof(Group),
+                         "Slave", (Py_ssize_t)sizeof(Slave), "Plan", (Py_ssize_t)sizeof(Plan),
+                         "Outcome", (Py_ssize_t)sizeof(Outcome));
 }
 
 static PyMethodDef methods[] = {
-    {"run", run, METH_VARARGS, "Step base steps first..last-1 of a plan."},
-    {"exchange", exchange, METH_VARARGS, "Set (0) or get (1) one component's variables."},
+    {"run", run, METH_VARARGS, "run(plan, outcome, first, last): step base steps first..last-1."},
+    {"exchange", exchange, METH_VARARGS,
+     "exchange(plan, outcome, slave, direction): set (0) or get (1) one slave's variables."},
+    {"record", record_row, METH_VARARGS, "record(plan, outcome, 0, 0): record one row now."},
+    {"sizes", sizes, METH_NOARGS, "sizeof of Group, Slave, Plan and Outcome."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_stepper", "Compiled stepping kernel of the kiteguard master.",
+    PyModuleDef_HEAD_INIT, "_stepper", "Compiled fixed-step algorithm of the kiteguard master.",
     -1, methods,
 };
 
-PyMODINIT_FUNC PyInit__stepper(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__stepper(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (m == NULL)
+        return NULL;
+    const struct { const char *name; long value; } constants[] = {
+        {"OK", OK}, {"FAIL_SET", FAIL_SET}, {"FAIL_STEP", FAIL_STEP}, {"FAIL_GET", FAIL_GET},
+        {"FAIL_NOT_FINITE", FAIL_NOT_FINITE}, {"FAIL_EXCEPTION", FAIL_EXCEPTION},
+        {"KIND_REAL", KIND_REAL}, {"KIND_INTEGER", KIND_INTEGER},
+        {"KIND_BOOLEAN", KIND_BOOLEAN}, {"SLAVE_FMU", SLAVE_FMU},
+        {"SLAVE_IN_PROCESS", SLAVE_IN_PROCESS},
+    };
+    for (size_t k = 0; k < sizeof constants / sizeof constants[0]; k++)
+        if (PyModule_AddIntConstant(m, constants[k].name, constants[k].value) < 0)
+            return NULL;
+    return m;
+}

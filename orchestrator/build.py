@@ -26,17 +26,11 @@ import pythonfmu
 from pythonfmu.builder import FmuBuilder
 
 from kiteguard import fmus as fmus_package
-from kiteguard.fmus import ROLES
+
+from .registry import builtin_slave_class, roles
 
 SOURCE_DIR = Path(fmus_package.__file__).resolve().parent
 STAMP = "build-stamp.json"
-SLAVE_CLASSES = {
-    "wind": "WindSlave",
-    "aircraft": "AircraftSlave",
-    "tether_winch": "TetherWinchSlave",
-    "controller": "ControllerSlave",
-    "monitor": "MonitorSlave",
-}
 
 
 def cache_dir() -> Path:
@@ -82,7 +76,7 @@ def build(out: Path | None = None, force: bool = False) -> dict[str, Path]:
     out = Path(out) if out is not None else default_fmu_dir()
     out.mkdir(parents=True, exist_ok=True)
     current = source_hash()
-    paths = {role: fmu_path(role, out) for role in ROLES}
+    paths = {role: fmu_path(role, out) for role in roles()}
     stamp = out / STAMP
     if not force and stamp.is_file() and all(p.is_file() for p in paths.values()):
         if json.loads(stamp.read_text()).get("source_hash") == current:
@@ -108,18 +102,19 @@ def _build_all(out: Path, digest: str) -> None:
     with tempfile.TemporaryDirectory(prefix="kiteguard_build_") as tmp:
         package = Path(tmp) / f"kiteguard_fmus_{digest}"
         shutil.copytree(SOURCE_DIR, package, ignore=shutil.ignore_patterns("__pycache__"))
-        for role in ROLES:
+        for role in roles():
             _build_one(role, package, digest, fmu_path(role, out))
 
 
 def _build_one(role: str, package: Path, digest: str, dest: Path) -> None:
+    slave_class = builtin_slave_class(role).__name__
     script = package.parent / f"kiteguard_{role}_{digest}.py"
     script.write_text(
         f'"""FMU entry point of the kiteguard {role} component."""\n\n'
         "import ctypes\n\n"
-        f"from {package.name}.{role}.slave import {SLAVE_CLASSES[role]}\n\n"
+        f"from {package.name}.{role}.slave import {slave_class}\n\n"
         f"{_DICT_GUARD}\n\n\n"
-        f"class kiteguard_{role}({SLAVE_CLASSES[role]}):\n"
+        f"class kiteguard_{role}({slave_class}):\n"
         f'    """kiteguard {role} (sources {digest})."""\n'
     )
     sys.path.insert(0, str(package.parent))

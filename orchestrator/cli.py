@@ -146,11 +146,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{role}: {path}")
             return 0
         if args.command == "check":
-            from .interface import checked
+            from .interface import check
             from .scenario import load_scenario
 
             scenario = load_scenario(args.scenario, args.overrides)
-            checked(scenario, args.fmu_dir)
+            check(scenario, args.fmu_dir)
             print(f"{args.scenario}: ok ({len(scenario.components)} components)")
             return 0
         if args.command == "run":

@@ -1,15 +1,21 @@
-"""Check FMUs against their roles and derive the wiring of a scenario.
+"""Resolve a scenario's components and check them against their roles.
+
+The way from a scenario to a running system, each stage a function of the one
+before: :func:`~.scenario.load_scenario` (plain data) -> :func:`resolve` (the FMU
+of each role, built-ins built when they run as FMUs) -> :func:`check` (every
+component against its role contract, the wiring) -> :class:`~.master.System`
+(plan and execute).
 
 A role contract (``fmus/roles/<role>.json``) lists each required variable's
-name, causality, type and unit, and for inputs their default source. Every
-FMU of a scenario is checked against it before a run; a third-party FMU with
-other names is connected through the scenario's ``mapping``.
+name, causality, type and unit, and for inputs their default source; a
+third-party FMU with other names is connected through the scenario's ``mapping``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 from fmpy import read_model_description
@@ -17,7 +23,8 @@ from fmpy import read_model_description
 from kiteguard.fmus.common.roles import load_role, role_variables
 
 from .errors import Problem, ScenarioError
-from .scenario import NOISE_CHANNELS, Scenario
+from .registry import builtin_model_class
+from .scenario import BUILTIN_PREFIX, EXECUTIONS, NOISE_CHANNELS, Scenario
 
 Source = tuple[str, str] | float | bool  # (role or "noise", variable) or a constant
 
@@ -90,20 +97,41 @@ def derive_wiring(scenario: Scenario) -> tuple[Wiring, list[Problem]]:
 _PY_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 
 
-def check_fmu(scenario: Scenario, role: str, path: Path) -> tuple[Any, list[Problem]]:
-    """Check one FMU against its role; return its model description and the problems."""
+def model_description(role: str) -> Any:
+    """What an in-process built-in declares, shaped like fmpy's model description.
+
+    The variables are the role contract's and the model's ``PARAMETERS``, exactly
+    what the component's FMU declares, so one check serves both executions.
+    """
+    variables = [SimpleNamespace(name=v["name"], causality=v["causality"], type=v["type"],
+                                 unit=v.get("unit"), declaredType=None)
+                 for v in role_variables(role)]
+    variables += [SimpleNamespace(name=p.name, causality="parameter", type=p.type, unit=p.unit,
+                                  declaredType=None)
+                  for p in builtin_model_class(role).PARAMETERS]
+    return SimpleNamespace(fmiVersion="2.0", coSimulation=True, modelVariables=variables)
+
+
+def check_fmu(scenario: Scenario, role: str, path: Path | None) -> tuple[Any, list[Problem]]:
+    """Check one component against its role; return its model description and the problems.
+
+    ``path`` is the FMU, or None for a built-in run in process.
+    """
     file, comp = scenario.file, scenario.components[role]
     key = f"components.{role}"
-    if not path.is_file():
+    if path is None:
+        md = model_description(role)
+    elif not path.is_file():
         return None, [Problem(file, f"FMU not found: {path}", key=f"{key}.fmu", component=role)]
-    try:
-        md = read_model_description(str(path), validate=False)
-    except Exception as exc:  # fmpy raises several types for broken archives and XML
-        return None, [Problem(file, f"cannot read FMU {path}: {exc}", key=f"{key}.fmu",
-                              component=role)]
+    else:
+        try:
+            md = read_model_description(str(path), validate=False)
+        except Exception as exc:  # fmpy raises several types for broken archives and XML
+            return None, [Problem(file, f"cannot read FMU {path}: {exc}", key=f"{key}.fmu",
+                                  component=role)]
     problems = []
     if md.fmiVersion != "2.0" or md.coSimulation is None:
-        problems.append(Problem(file, f"{path.name} is not an FMI 2.0 co-simulation FMU "
+        problems.append(Problem(file, f"{_shown(role, path)} is not an FMI 2.0 co-simulation FMU "
                                 f"(fmiVersion {md.fmiVersion})", key=f"{key}.fmu",
                                 component=role))
         return md, problems
@@ -118,7 +146,7 @@ def check_fmu(scenario: Scenario, role: str, path: Path) -> tuple[Any, list[Prob
         shown = name if vmap.name == name else f"{name}' (FMU name '{vmap.name}"
         fv = by_name.get(vmap.name)
         if fv is None:
-            problems.append(Problem(file, f"{path.name} has no {spec['causality']} "
+            problems.append(Problem(file, f"{_shown(role, path)} has no {spec['causality']} "
                                     f"'{vmap.name}' required by role {role}",
                                     key=f"{key}.mapping.{name}" if name in comp.mapping else key,
                                     component=role, variable=name))
@@ -139,7 +167,7 @@ def check_fmu(scenario: Scenario, role: str, path: Path) -> tuple[Any, list[Prob
         pkey = f"{key}.parameters.{pname}"
         if fv is None or fv.causality != "parameter":
             params = sorted(v.name for v in md.modelVariables if v.causality == "parameter")
-            problems.append(Problem(file, f"{path.name} has no parameter '{pname}'; "
+            problems.append(Problem(file, f"{_shown(role, path)} has no parameter '{pname}'; "
                                     f"parameters: {', '.join(params) or 'none'}", key=pkey,
                                     component=role, variable=pname))
         elif not isinstance(value, _PY_TYPES[fv.type]) or (
@@ -164,36 +192,84 @@ def check_logging(scenario: Scenario) -> list[Problem]:
     return problems
 
 
-def check_scenario(scenario: Scenario, fmu_dir: Path) -> tuple[dict[str, Any], Wiring,
-                                                              list[Problem]]:
-    """All checks without running: FMUs against roles, connections, logging."""
+def _shown(role: str, path: Path | None) -> str:
+    return path.name if path is not None else f"{BUILTIN_PREFIX}{role}"
+
+
+def check_overrides(scenario: Scenario) -> list[Problem]:
+    """Every override must hold an input of a present component at a value of its type."""
+    problems = []
+    for k, o in enumerate(scenario.overrides):
+        var = _role_var(o.role, o.variable) if o.role in scenario.components else None
+        if var is None or var["causality"] != "input":
+            problems.append(Problem(scenario.file, f"'{o.role}.{o.variable}' is not an input of "
+                                    "a component of this scenario", key=f"manipulators.{k}",
+                                    component=o.role, variable=o.variable))
+        elif (var["type"] == "Boolean") != isinstance(o.value, bool):
+            problems.append(Problem(scenario.file, f"value {o.value!r} does not fit the input's "
+                                    f"type {var['type']}", key=f"manipulators.{k}.value",
+                                    component=o.role, variable=o.variable))
+    return problems
+
+
+def resolve(scenario: Scenario, fmu_dir: Path | None = None,
+            execution: str | None = None) -> tuple[str, dict[str, Path | None]]:
+    """The FMU of each role, or None for a built-in that runs in process.
+
+    ``execution`` (default: the scenario's) chooses how built-ins run; as FMUs they
+    are built into ``fmu_dir`` first (skipped while their sources are unchanged).
+    """
+    from .build import build, default_fmu_dir, fmu_path
+
+    execution = execution or scenario.execution
+    if execution not in EXECUTIONS:
+        raise ScenarioError([Problem(scenario.file, f"execution must be one of {EXECUTIONS}, "
+                                     f"got {execution!r}", key="execution")])
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
+    paths: dict[str, Path | None] = {}
+    for role, comp in scenario.components.items():
+        if not comp.builtin:
+            paths[role] = (scenario.base_dir / comp.fmu).resolve()
+        else:
+            paths[role] = fmu_path(role, fmu_dir) if execution == "fmu" else None
+    if any(p is not None and scenario.components[r].builtin for r, p in paths.items()):
+        build(fmu_dir)
+    return execution, paths
+
+
+@dataclass(frozen=True)
+class Checked:
+    """A scenario whose components were resolved and checked: ready to plan."""
+
+    scenario: Scenario
+    execution: str
+    paths: dict[str, Path | None]  # role -> FMU, None for an in-process built-in
+    descriptions: dict[str, Any]
+    wiring: Wiring
+
+
+def check_scenario(scenario: Scenario, paths: dict[str, Path | None]
+                   ) -> tuple[dict[str, Any], Wiring, list[Problem]]:
+    """All checks without running: components against roles, connections, logging."""
     problems: list[Problem] = []
     descriptions = {}
     for role in scenario.components:
-        md, found = check_fmu(scenario, role, scenario.fmu_path(role, fmu_dir))
+        md, found = check_fmu(scenario, role, paths[role])
         descriptions[role] = md
         problems += found
     wiring, found = derive_wiring(scenario)
-    problems += found + check_logging(scenario)
+    problems += found + check_logging(scenario) + check_overrides(scenario)
     if scenario.theta_file is not None and not scenario.theta_file.is_file():
         problems.append(Problem(scenario.file, f"theta file not found: {scenario.theta_file}",
                                 key="noise.theta"))
     return descriptions, wiring, problems
 
 
-def checked(scenario: Scenario, fmu_dir: Path | None = None) -> tuple[Path, dict[str, Any],
-                                                                      Wiring]:
-    """Build the built-in FMUs if the scenario uses any, check everything, raise on problems.
-
-    Returns the FMU folder, the model descriptions by role and the wiring.
-    """
-    from .build import build, default_fmu_dir
-
-    fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
-    if any(c.builtin for c in scenario.components.values()):
-        build(fmu_dir)
-    descriptions, wiring, problems = check_scenario(scenario, fmu_dir)
+def check(scenario: Scenario, fmu_dir: Path | None = None,
+          execution: str | None = None) -> Checked:
+    """Resolve and check everything; raise :class:`ScenarioError` with every problem."""
+    execution, paths = resolve(scenario, fmu_dir, execution)
+    descriptions, wiring, problems = check_scenario(scenario, paths)
     if problems:
         raise ScenarioError(problems)
-    return fmu_dir, descriptions, wiring
-
+    return Checked(scenario, execution, paths, descriptions, wiring)

@@ -1,19 +1,19 @@
-"""The co-simulation master: fixed-step Gauss-Seidel stepping of the scenario's FMUs.
+"""The co-simulation master: a fixed-step Gauss-Seidel algorithm over slaves.
 
-Stepping order (documented in the README): at each base step ``t_i = i h``
-the noise channels take theta's 10 Hz sample ``floor(10 t_i)``; then each
-component due at ``t_i`` (every ``step_size / h``-th base step), in the
-scenario's ``order`` (default wind, aircraft, tether_winch, monitor,
-controller), gets its inputs from the newest outputs of the others, does
-``doStep(t_i, step_size)`` and publishes its outputs. A logged row holds all
-signals after the last component's step that ends at the row's time.
+Stepping order (documented in the README): at each base step ``t_i = i h`` the
+noise channels take theta's 10 Hz sample ``floor(10 t_i)``; then each component
+due at ``t_i`` (every ``step_size / h``-th base step), in the scenario's ``order``,
+gets its inputs from the newest outputs of the others, steps from ``t_i`` by its
+step size and publishes its outputs. A logged row holds all signals after the
+last component's step that ends at the row's time.
 
-All signals live in one float64 vector (the bus). Python lays out a plan of
-pointers into preallocated buffers (value references, bus positions, unit
-transforms, FMI entry points); the compiled kernel ``_stepper`` walks it, so
-a step makes no Python call and allocates nothing. Instances stay loaded: a
-:class:`System` runs many times (``fmi2Reset`` between runs), as the
-subset-simulation driver needs.
+All signals live in one float64 vector, the bus: the noise, every role's outputs,
+then one slot per constant input and per override. :class:`System` lays out the
+plan once (:mod:`.plan`); the compiled kernel walks it, calling FMU slaves
+through their FMI entry points and in-process slaves through their ``step``.
+Observers (:mod:`.observers`) record and check; manipulators (the noise feed,
+the scenario's overrides) change inputs on a schedule. A System runs many times,
+as the subset-simulation driver needs; FMU instances are reset between runs.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import json
 import math
 import sys
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,19 +31,16 @@ import numpy as np
 
 from kiteguard.fmus.common.roles import role_variables
 
-from . import _stepper, fmu_cache
-from .cycles import cycle_summary
+from . import _stepper
 from .errors import SimulationError
-from .interface import Wiring, checked
+from .interface import Checked, check
+from .observers import TimeSeriesRecorder, standard_observers
+from .plan import FMI_STATUS, KIND_NAMES, PlanBuilder, pointer
+from .registry import builtin_model_class
 from .scenario import NOISE_CHANNELS, NOISE_RATE, Scenario, load_scenario
+from .slaves import FmuSlave, InProcessSlave, SlaveFailure
 from .theta import noise_samples, theta_from_seed
 
-_FMI_WARNING = 1
-_STATUS = {2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
-_KINDS = {"Real": 0, "Integer": 1, "Boolean": 2}
-_KIND_NAMES = {v: k for k, v in _KINDS.items()}
-# Failure codes of the kernel (orchestrator/_stepper.c).
-_FAIL_SET, _FAIL_STEP, _FAIL_GET, _FAIL_NOT_FINITE = 1, 2, 3, 4
 _CHUNK = 2000  # base steps per kernel call (progress bar and Ctrl-C between calls)
 
 
@@ -61,131 +58,97 @@ class RunResult:
         return self.data[:, self.columns.index(name)]
 
 
-@dataclass
-class _Instance:
-    """One loaded FMU filling a role, with its constant and parameter values."""
-
-    role: str
-    live: fmu_cache.LiveFMU
-    every: int  # steps every ``every`` base steps
-    step_size: float
-    constants: list[tuple[str, int, Any]] = field(default_factory=list)  # (type, vr, value)
-    parameters: list[tuple[str, int, Any]] = field(default_factory=list)
-
-    @property
-    def slave(self) -> Any:
-        return self.live.slave
-
-    @property
-    def messages(self) -> list[str]:
-        return self.live.messages
-
-
-def _address(array: np.ndarray | None) -> int:
-    return 0 if array is None else array.ctypes.data
-
-
-def _function(dll: Any, name: str) -> int:
-    return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value or 0
-
-
 class System:
-    """A scenario's FMUs, loaded, checked and wired, ready to run many times.
+    """A scenario's components, loaded, checked and wired, ready to run many times.
 
     >>> system = System(load_scenario("default"))
     >>> result = system.run(seed=3)          # arrays and summary, nothing on disk
     >>> result.signal("tether_winch.force_ground").max()
+
+    ``execution`` (``"fmu"`` or ``"in_process"``; default: the scenario's) says how
+    the built-in components run; ``observers`` replaces the standard NaN check and
+    pumping-cycle metrics (the recorder is always there).
     """
 
-    def __init__(self, scenario: Scenario, fmu_dir: Path | None = None) -> None:
-        self.scenario = scenario
-        fmu_dir, descriptions, wiring = checked(scenario, fmu_dir)
-        self._theta_file = scenario.theta_file
-        self._layout_bus(scenario)
-        self._buffers: list[np.ndarray] = []  # everything the plan points into
-        words: list[int] = [_address(self.bus), 0, 0, 0, 0, 0, 0, len(self.columns),
-                            len(scenario.order)]
-        self.instances = []
-        for role in scenario.order:
-            inst, component_words = self._instantiate(role, descriptions[role],
-                                                      scenario.fmu_path(role, fmu_dir), wiring)
-            self.instances.append(inst)
-            words += component_words
-        self._plan = np.asarray(words, dtype=np.int64)
-        self._steps = np.asarray([scenario.step_size] + [i.step_size for i in self.instances])
-        self._start_values = self._output_starts(descriptions)
-        self._log_index = np.asarray([self.columns.index(s) for s in
-                                      (scenario.log_signals or self.columns)], dtype=np.int64)
-        self.log_columns = [self.columns[i] for i in self._log_index]
+    def __init__(self, scenario: Scenario | Checked, fmu_dir: Path | None = None,
+                 execution: str | None = None, observers: list[Any] | None = None) -> None:
+        checked = scenario if isinstance(scenario, Checked) else check(scenario, fmu_dir,
+                                                                       execution)
+        self.scenario = sc = checked.scenario
+        self.execution = checked.execution
+        self.slaves = [self._slave(checked, role) for role in sc.order]
+        self._lay_out_bus()
+        inputs = {slave.role: self._wire(checked, slave) for slave in self.slaves}
+        self._override_sources = [dict(inputs[o.role])[o.variable] for o in sc.overrides]
+        self.bus = np.zeros(len(self.columns) + len(self._slot_values) + len(sc.overrides))
+        self.builder = builder = PlanBuilder(self.bus, sc.step_size)
+        builder.plan.noise_rate, builder.plan.noise_index = NOISE_RATE, 0
+        builder.plan.theta_columns = len(NOISE_CHANNELS)
+        for slave in self.slaves:
+            outputs = [(v["name"], self._where[f"{slave.role}.{v['name']}"])
+                       for v in role_variables(slave.role, "output")]
+            slave.lay_out(builder, inputs[slave.role], outputs,
+                          round(slave.component.step_size / sc.step_size))
+        builder.finish()
+        logged = sc.log_signals or self.columns
+        self.recorder = TimeSeriesRecorder(list(logged), [self._where[s] for s in logged],
+                                           round(sc.log_interval / sc.step_size))
+        self.observers = [self.recorder] + (standard_observers() if observers is None
+                                            else list(observers))
+        for observer in self.observers:
+            observer.attach(builder)
+        self.log_columns = self.recorder.columns
 
     # -- set-up ---------------------------------------------------------------------------
-    def _layout_bus(self, scenario: Scenario) -> None:
+    @staticmethod
+    def _slave(checked: Checked, role: str) -> FmuSlave | InProcessSlave:
+        comp = checked.scenario.components[role]
+        path = checked.paths[role]
+        if path is None:
+            return InProcessSlave(comp, builtin_model_class(role))
+        return FmuSlave(comp, path, checked.descriptions[role])
+
+    def _lay_out_bus(self) -> None:
+        """Noise, then every role's outputs (the columns), then constant and override slots."""
         self.columns = [f"noise.{c}" for c in NOISE_CHANNELS]
-        for role in scenario.order:
-            self.columns += [f"{role}.{var['name']}" for var in role_variables(role, "output")]
+        for slave in self.slaves:
+            self.columns += [f"{slave.role}.{v['name']}" for v in role_variables(slave.role,
+                                                                                 "output")]
         self._where = {name: i for i, name in enumerate(self.columns)}
-        self.bus = np.zeros(len(self.columns))
-
-    def _output_starts(self, descriptions: dict[str, Any]) -> np.ndarray:
-        starts = np.zeros(len(self.columns))
-        for role, md in descriptions.items():
-            comp = self.scenario.components[role]
-            by_name = {v.name: v for v in md.modelVariables}
-            for var in role_variables(role, "output"):
-                vmap = comp.fmu_name(var["name"])
-                start = by_name[vmap.name].start
+        self._slot_values: list[float] = []
+        self._start = np.zeros(len(self.columns))
+        for slave in self.slaves:
+            for v in role_variables(slave.role, "output"):
+                start = slave.output_start(v["name"])
                 if start is not None:
-                    value = float(start in (True, "true", "1") if var["type"] == "Boolean"
-                                  else float(start))
-                    index = self._where[f"{role}.{var['name']}"]
-                    starts[index] = (value - vmap.offset) / vmap.scale
-        return starts
+                    self._start[self._where[f"{slave.role}.{v['name']}"]] = start
 
-    def _instantiate(self, role: str, md: Any, path: Path,
-                     wiring: Wiring) -> tuple[_Instance, list[int]]:
-        """Load the FMU and lay out its plan words: inputs to set, outputs to get."""
-        scenario = self.scenario
-        comp = scenario.components[role]
-        live = fmu_cache.live_fmu(path, role)
-        inst = _Instance(role, live, round(comp.step_size / scenario.step_size), comp.step_size)
-        vr_of = {v.name: v.valueReference for v in md.modelVariables}
-        type_of = {v.name: v.type for v in md.modelVariables}
-        sets: dict[str, list[tuple[int, int, float, float]]] = {}
-        for var, src in wiring.of(role).items():
-            vmap = comp.fmu_name(var)
-            type_ = type_of[vmap.name]
+    def _slot(self, value: float) -> int:
+        self._slot_values.append(float(value))
+        return len(self.columns) + len(self._slot_values) - 1
+
+    def _wire(self, checked: Checked, slave: FmuSlave | InProcessSlave) -> list[tuple[str, int]]:
+        """(input, bus position) of every input the kernel sets on ``slave``.
+
+        An FMU gets its wired inputs; its constants are set in initialisation only. An
+        in-process model gets every input, constants and unconnected ones from a slot.
+        An overridden input always reads a slot the override can redirect.
+        """
+        sources = checked.wiring.of(slave.role)
+        overridden = {o.variable for o in self.scenario.overrides if o.role == slave.role}
+        wired = []
+        for var in role_variables(slave.role, "input"):
+            name = var["name"]
+            src = sources.get(name)
             if isinstance(src, tuple):
-                sets.setdefault(type_, []).append((vr_of[vmap.name], self._where[
-                    f"{src[0]}.{src[1]}"], vmap.scale, vmap.offset))
-            else:
-                inst.constants.append((type_, vr_of[vmap.name], vmap.scale * src + vmap.offset
-                                       if type_ == "Real" else src))
-        gets: dict[str, list[tuple[int, int, float, float]]] = {}
-        for var in role_variables(role, "output"):
-            vmap = comp.fmu_name(var["name"])
-            gets.setdefault(var["type"], []).append((vr_of[vmap.name], self._where[
-                f"{role}.{var['name']}"], vmap.scale, vmap.offset))
-        inst.parameters = [(type_of[n], vr_of[n], v) for n, v in comp.parameters.items()]
-        dll = live.slave.dll
-        words = [live.slave.component, inst.every, _function(dll, "fmi2DoStep"),
-                 len(sets), len(gets)]
-        for kind, groups in (("Set", sets), ("Get", gets)):
-            for type_, entries in groups.items():
-                words += self._group_words(_function(dll, f"fmi2{kind}{type_}"), type_, entries)
-        return inst, words
-
-    def _group_words(self, function: int, type_: str,
-                     entries: list[tuple[int, int, float, float]]) -> list[int]:
-        vrs, index, scale, offset = (list(x) for x in zip(*entries, strict=True))
-        arrays = [np.asarray(vrs, dtype=np.uint32),
-                  np.zeros(len(vrs), dtype=np.float64 if type_ == "Real" else np.int32),
-                  np.asarray(index, dtype=np.int64)]
-        transform = [None, None]
-        if any(s != 1.0 for s in scale) or any(o != 0.0 for o in offset):
-            transform = [np.asarray(scale, dtype=np.float64), np.asarray(offset, dtype=np.float64)]
-        self._buffers += arrays + [a for a in transform if a is not None]
-        return [_KINDS[type_], function, _address(arrays[0]), len(vrs), _address(arrays[1]),
-                _address(arrays[2]), _address(transform[0]), _address(transform[1])]
+                wired.append((name, self._where[f"{src[0]}.{src[1]}"]))
+            elif src is not None and isinstance(slave, FmuSlave) and name not in overridden:
+                slave.set_constant(name, src)
+            elif src is not None:
+                wired.append((name, self._slot(float(src))))
+            elif isinstance(slave, InProcessSlave) or name in overridden:
+                wired.append((name, self._slot(slave.input_start(name) or 0.0)))
+        return wired
 
     # -- running --------------------------------------------------------------------------
     def run(self, theta: np.ndarray | None = None, seed: int | None = None,
@@ -194,17 +157,52 @@ class System:
 
         The noise is ``theta`` (shape (n, 3), 10 Hz standard-normal samples) if
         given, else drawn from ``seed``, else from the scenario's seed or theta
-        file. A failed run returns ``status: error`` and the rows up to the failure.
-        The summary includes the pumping-cycle fields of :func:`cycle_summary`,
-        computed from the logged rows (up to the failure, if the run failed).
+        file. A failed run returns ``status: error`` and the rows up to the failure;
+        the observers' fields (pumping cycles, ...) then cover those rows.
         """
         sc = self.scenario
         stop = sc.stop_time if stop_time is None else stop_time
         steps = round(stop / sc.step_size)
+        theta, seed, source = self._theta(theta, seed, stop)
+        summary: dict[str, Any] = {
+            "scenario": sc.name, "scenario_file": sc.file, "seed": seed, "theta": source,
+            "stop_time_s": stop, "step_size_s": sc.step_size, "steps": 0, "status": "ok",
+            "error": None,
+        }
+        plan, outcome = self.builder.plan, self.builder.outcome
+        plan.theta, plan.theta_rows = pointer(theta, ctypes.c_double), len(theta)
+        self.recorder.start(steps)
+        outcome.rows_done = outcome.steps_done = 0
+        started = _time.perf_counter()
+        bar = _progress(steps, sc.name) if progress else None
+        try:
+            self._initialize(theta, stop)
+            self.builder.record()
+            self._loop(steps, bar)
+        except SimulationError as exc:
+            summary["status"], summary["error"] = "error", str(exc)
+        else:
+            summary["steps"] = steps
+        finally:
+            if bar is not None:
+                bar.close()
+        if summary["status"] == "error":
+            summary["steps"] = int(outcome.steps_done)
+        summary["wall_time_s"] = _time.perf_counter() - started
+        rows = int(outcome.rows_done)
+        result = RunResult(np.arange(rows) * sc.log_interval, self.recorder.rows[:rows].copy(),
+                           list(self.log_columns), summary)
+        for observer in self.observers:
+            summary.update(observer.finish(result))
+        return result
+
+    def _theta(self, theta: np.ndarray | None, seed: int | None,
+               stop: float) -> tuple[np.ndarray, int | None, str]:
+        sc = self.scenario
         if theta is not None:
             source = "explicit"
-        elif seed is None and sc.seed is None and self._theta_file is not None:
-            theta, source = noise_samples(self._theta_file, stop), str(self._theta_file)
+        elif seed is None and sc.seed is None and sc.theta_file is not None:
+            theta, source = noise_samples(sc.theta_file, stop), str(sc.theta_file)
         else:
             seed = seed if seed is not None else (sc.seed if sc.seed is not None else 0)
             theta, source = theta_from_seed(seed, stop), "seed"
@@ -213,119 +211,89 @@ class System:
         if theta.ndim != 2 or theta.shape[1] != 3 or theta.shape[0] < needed:
             raise ValueError(f"theta must have shape (>= {needed}, 3) for {stop} s, "
                              f"got {theta.shape}")
-        log_every = round(sc.log_interval / sc.step_size)
-        log = np.zeros((steps // log_every + 1, len(self._log_index)))
-        summary: dict[str, Any] = {
-            "scenario": sc.name, "scenario_file": sc.file, "seed": seed, "theta": source,
-            "stop_time_s": stop, "step_size_s": sc.step_size, "steps": 0, "status": "ok",
-            "error": None,
-        }
-        started = _time.perf_counter()
-        row = 0
-        bar = _progress(steps, sc.name) if progress else None
-        try:
-            self._initialize(theta, stop)
-            np.take(self.bus, self._log_index, out=log[0])
-            row = 1
-            row = self._loop(theta, steps, log, log_every, bar)
-        except SimulationError as exc:
-            summary["status"], summary["error"] = "error", str(exc)
-            summary["steps"], row = exc.steps_done, exc.rows_done
-        else:
-            summary["steps"] = steps
-        finally:
-            if bar is not None:
-                bar.close()
-        summary["wall_time_s"] = _time.perf_counter() - started
-        times = np.arange(row) * sc.log_interval
-        summary.update(cycle_summary(times, dict(zip(self.log_columns, log[:row].T,
-                                                     strict=True)), summary["error"]))
-        return RunResult(times, log[:row], list(self.log_columns), summary)
+        self._theta_in_use = theta  # the plan points into it
+        return theta, seed, source
 
     def _initialize(self, theta: np.ndarray, stop: float) -> None:
-        # Until a component has published its outputs, the bus holds their start values.
-        self.bus[:] = self._start_values
+        """Start values on the bus, then each slave in order: initialise, publish outputs."""
+        n = len(self.columns)
+        self.bus[:n] = self._start
+        slots = n + len(self._slot_values)
+        self.bus[n:slots] = self._slot_values
+        self.bus[slots:] = [float(o.value) for o in self.scenario.overrides]
         self.bus[0:3] = theta[0]
-        for index, inst in enumerate(self.instances):
-            s, stage = inst.slave, "fmi2Reset"
+        for index, slave in enumerate(self.slaves):
             try:
-                if inst.live.used:
-                    status = s.dll.fmi2Reset(s.component)
-                    if status > _FMI_WARNING:
-                        raise RuntimeError(_STATUS.get(status, status))
-                inst.live.used = True
-                stage = "fmi2SetupExperiment"
-                s.setupExperiment(startTime=0.0, stopTime=stop)
-                stage = "fmi2EnterInitializationMode"
-                s.enterInitializationMode()
-                for type_, vr, value in inst.parameters + inst.constants:
-                    stage = f"fmi2Set{type_} of parameter or constant input (vr {vr})"
-                    getattr(s, f"set{type_}")([vr], [value])
-                self._exchange(index, 0, 0.0)
-                stage = "fmi2ExitInitializationMode"
-                errors = inst.live.errors
-                s.exitInitializationMode()
-                if inst.live.errors > errors:
-                    raise RuntimeError("the FMU logged an error")
-            except SimulationError:
-                raise
-            except Exception as exc:  # fmpy raises FMICallException; report the FMU's words
-                raise SimulationError(self.scenario.file, inst.role, "", 0.0,
-                                      f"{stage} failed ({exc}){self._last_message(inst)}"
-                                      ) from None
+                slave.initialize(stop, lambda index=index: self._exchange(index, 0, 0.0))
+            except SlaveFailure as exc:
+                raise SimulationError(self.scenario.file, slave.role, "", 0.0, str(exc)) from None
             self._exchange(index, 1, 0.0)
+        self._apply_overrides(0)
         if not np.isfinite(self.bus.sum()):
-            raise self._not_finite(0.0, 0, 0)
-
-    @staticmethod
-    def _last_message(inst: _Instance) -> str:
-        return f"; FMU says: {inst.messages[-1]}" if inst.messages else ""
+            raise self._not_finite(0.0)
 
     def _exchange(self, index: int, direction: int, t: float) -> None:
-        """Set (0) or get (1) the bus variables of component ``index`` through the kernel."""
-        status, kind = _stepper.exchange(self._plan.ctypes.data, index, direction)
-        if status:
-            inst = self.instances[index]
-            call = f"fmi2{'Get' if direction else 'Set'}{_KIND_NAMES[kind]}"
-            raise SimulationError(self.scenario.file, inst.role, "", t,
-                                  f"{call} returned {_STATUS.get(status, status)}"
-                                  f"{self._last_message(inst)}")
+        """Set (0) or get (1) the bus variables of slave ``index`` through the kernel."""
+        if self.builder.exchange(index, direction):
+            outcome = self.builder.outcome
+            slave = self.slaves[index]
+            call = f"fmi2{'Get' if direction else 'Set'}{KIND_NAMES[int(outcome.kind)]}"
+            raise SimulationError(self.scenario.file, slave.role, "", t,
+                                  f"{call} returned {FMI_STATUS.get(outcome.status)}"
+                                  f"{slave.last_message()}")
 
-    def _loop(self, theta: np.ndarray, steps: int, log: np.ndarray, log_every: int,
-              bar: Any) -> int:
-        plan = self._plan
-        plan[1:7] = [theta.ctypes.data, len(theta), log.ctypes.data, self._log_index.ctypes.data,
-                     len(self._log_index), log_every]
-        done, row = 0, 1
-        while done < steps:
-            last = min(done + _CHUNK, steps)
-            reached, row, code, index, status, kind = _stepper.run(
-                plan.ctypes.data, self._steps.ctypes.data, done, last, row)
-            if bar is not None:
-                bar.update(reached - done)
-            done = reached
-            if code:
-                raise self._failure(code, index, status, kind, done, row)
-        return row
+    def _loop(self, steps: int, bar: Any) -> None:
+        events = sorted({e for e in self._override_events() if 0 < e < steps} | {steps})
+        done = 0
+        for event in events:
+            while done < event:
+                last = min(done + _CHUNK, event)
+                code = self.builder.run(done, last)
+                reached = int(self.builder.outcome.steps_done)
+                if bar is not None:
+                    bar.update(reached - done)
+                done = reached
+                if code:
+                    raise self._failure(code)
+            self._apply_overrides(done)
 
-    def _failure(self, code: int, index: int, status: int, kind: int, done: int,
-                 row: int) -> SimulationError:
-        """The error of a kernel failure at base step ``done``."""
+    # -- manipulators: the scenario's overrides ---------------------------------------------
+    def _override_events(self) -> list[int]:
         h = self.scenario.step_size
-        if code == _FAIL_NOT_FINITE:
-            return self._not_finite(done * h, done, row)
-        inst = self.instances[index]
-        call = {_FAIL_SET: f"fmi2Set{_KIND_NAMES.get(kind, '')}", _FAIL_STEP: "fmi2DoStep",
-                _FAIL_GET: f"fmi2Get{_KIND_NAMES.get(kind, '')}"}[code]
-        return SimulationError(self.scenario.file, inst.role, "", done * h,
-                               f"{call} returned {_STATUS.get(status, status)}"
-                               f"{self._last_message(inst)}", done, row)
+        return [round(t / h) for o in self.scenario.overrides for t in (o.start, o.stop)
+                if math.isfinite(t)]
 
-    def _not_finite(self, t: float, steps_done: int, rows_done: int) -> SimulationError:
-        bad = int(np.flatnonzero(~np.isfinite(self.bus))[0])
+    def _apply_overrides(self, step: int) -> None:
+        """Point each overridden input at its override slot while it is active."""
+        h, base = self.scenario.step_size, len(self.columns) + len(self._slot_values)
+        for k, o in enumerate(self.scenario.overrides):
+            slave = next(s for s in self.slaves if s.role == o.role)
+            array, position = slave.index_of[o.variable]
+            source = self._override_sources[k]
+            active = round(o.start / h) <= step < (round(o.stop / h) if math.isfinite(o.stop)
+                                                   else math.inf)
+            array[position] = base + k if active else source
+
+    # -- failures -------------------------------------------------------------------------
+    def _failure(self, code: int) -> SimulationError:
+        outcome = self.builder.outcome
+        t = int(outcome.steps_done) * self.scenario.step_size
+        if code == _stepper.FAIL_NOT_FINITE:
+            return self._not_finite(t)
+        slave = self.slaves[int(outcome.slave)]
+        if code in (_stepper.FAIL_STEP, _stepper.FAIL_EXCEPTION):
+            message = slave.step_failure(int(outcome.status))
+        else:
+            call = "fmi2Set" if code == _stepper.FAIL_SET else "fmi2Get"
+            message = (f"{call}{KIND_NAMES.get(int(outcome.kind), '')} returned "
+                       f"{FMI_STATUS.get(int(outcome.status))}{slave.last_message()}")
+        return SimulationError(self.scenario.file, slave.role, "", t, message)
+
+    def _not_finite(self, t: float) -> SimulationError:
+        bad = int(np.flatnonzero(~np.isfinite(self.bus[:len(self.columns)]))[0])
         role, var = self.columns[bad].split(".", 1)
         return SimulationError(self.scenario.file, role, var, t,
-                               f"output is {self.bus[bad]} (not finite)", steps_done, rows_done)
+                               f"output is {self.bus[bad]} (not finite)")
 
 
 def _progress(total: int, name: str) -> Any:
@@ -351,13 +319,13 @@ def write_csv(result: RunResult, path: Path) -> None:
 
 def run_scenario(path: str | Path, out: Path | None = None, seed: int | None = None,
                  overrides: list[str] | None = None, fmu_dir: Path | None = None,
-                 progress: bool = False) -> RunResult:
+                 progress: bool = False, execution: str | None = None) -> RunResult:
     """Load, run and write ``OUT/<name>.csv`` and ``OUT/summary.json``."""
     scenario = load_scenario(path, overrides)
     out = Path(out) if out is not None else scenario.output
-    result = System(scenario, fmu_dir).run(seed=seed, progress=progress)
+    result = System(scenario, fmu_dir, execution).run(seed=seed, progress=progress)
     write_csv(result, out / f"{scenario.name}.csv")
     result.summary["csv"] = str(out / f"{scenario.name}.csv")
+    result.summary["execution"] = execution or scenario.execution
     (out / "summary.json").write_text(json.dumps(result.summary, indent=1) + "\n")
     return result
-

@@ -8,6 +8,7 @@ from __future__ import annotations
 import copy
 import difflib
 import json
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -16,12 +17,11 @@ from typing import Any
 import jsonschema
 import yaml
 
-from kiteguard.fmus import ROLES
-
 from .errors import Problem, ScenarioError
+from .registry import roles
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "scenario.schema.json"
-DEFAULT_ORDER = ("wind", "aircraft", "tether_winch", "monitor", "controller")
+EXECUTIONS = ("fmu", "in_process")
 NOISE_RATE = 10.0  # Hz, rate of the standard-normal noise samples (paper)
 NOISE_CHANNELS = ("eta_u", "eta_v", "eta_w")
 BUILTIN_PREFIX = "builtin:"
@@ -29,8 +29,15 @@ BUILTIN_PREFIX = "builtin:"
 
 @lru_cache(maxsize=1)
 def schema() -> dict[str, Any]:
-    """The JSON Schema of the scenario format."""
-    return json.loads(SCHEMA_PATH.read_text())
+    """The JSON Schema of the scenario format, with the roles of the registry filled in.
+
+    The shipped file leaves the role list empty: the role contracts are its one source.
+    """
+    data = json.loads(SCHEMA_PATH.read_text())
+    data["$defs"]["role"]["enum"] = list(roles())
+    data["properties"]["components"]["properties"] = {
+        role: {"$ref": "#/$defs/component"} for role in roles()}
+    return data
 
 
 @dataclass(frozen=True)
@@ -65,9 +72,20 @@ class Component:
         return self.mapping.get(role_variable, VariableMap(role_variable))
 
 
+@dataclass(frozen=True)
+class Override:
+    """A manipulator: input ``role.variable`` is ``value`` for start <= t < stop."""
+
+    role: str
+    variable: str
+    value: float | bool
+    start: float
+    stop: float
+
+
 @dataclass
 class Scenario:
-    """A validated scenario."""
+    """A validated scenario: plain data, nothing loaded or built."""
 
     file: str
     name: str
@@ -82,19 +100,12 @@ class Scenario:
     log_interval: float
     output: Path
     raw: dict[str, Any]
+    execution: str = "fmu"  # how built-in components run: "fmu" or "in_process"
+    overrides: list[Override] = field(default_factory=list)
 
     @property
     def base_dir(self) -> Path:
         return Path(self.file).resolve().parent
-
-    def fmu_path(self, role: str, fmu_dir: Path) -> Path:
-        """Path of the FMU filling ``role`` (built-in ones live in ``fmu_dir``)."""
-        from .build import fmu_path
-
-        comp = self.components[role]
-        if comp.builtin:
-            return fmu_path(comp.fmu[len(BUILTIN_PREFIX):], fmu_dir)
-        return (self.base_dir / comp.fmu).resolve()
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -204,9 +215,9 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
                                     f"step {base}", key=f"components.{role}.step_size",
                                     component=role))
         fmu = spec["fmu"]
-        if fmu.startswith(BUILTIN_PREFIX) and fmu[len(BUILTIN_PREFIX):] not in ROLES:
-            problems.append(Problem(file, f"unknown built-in FMU '{fmu}'; built-ins: "
-                                    + ", ".join(BUILTIN_PREFIX + r for r in ROLES),
+        if fmu.startswith(BUILTIN_PREFIX) and fmu[len(BUILTIN_PREFIX):] != role:
+            problems.append(Problem(file, f"'{fmu}' cannot fill role '{role}'; its built-in "
+                                    f"is '{BUILTIN_PREFIX}{role}'",
                                     key=f"components.{role}.fmu", component=role))
         mapping = {}
         for var, m in spec.get("mapping", {}).items():
@@ -215,7 +226,7 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
                                         float(m.get("offset", 0.0)),
                                         "scale" in m or "offset" in m))
         components[role] = Component(role, fmu, step, dict(spec.get("parameters", {})), mapping)
-    order = list(data.get("order", [r for r in DEFAULT_ORDER if r in components]))
+    order = list(data.get("order", [r for r in roles() if r in components]))
     missing = [r for r in components if r not in order]
     extra = [r for r in order if r not in components]
     if missing or extra:
@@ -229,6 +240,14 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
                                 f"base step {base}", key="logging.interval"))
     name = data.get("name", path.stem)
     signals = logging.get("signals", "all")
+    overrides = []
+    for k, m in enumerate(data.get("manipulators", [])):
+        role, var = m["override"].split(".", 1)
+        overrides.append(Override(role, var, m["value"], float(m.get("start", 0.0)),
+                                  float(m.get("stop", math.inf))))
+        if overrides[-1].stop <= overrides[-1].start:
+            problems.append(Problem(file, "stop must be later than start",
+                                    key=f"manipulators.{k}", component=role, variable=var))
     if problems:
         raise ScenarioError(problems)
     return Scenario(
@@ -238,4 +257,5 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
         connections=dict(data.get("connections", {})),
         log_signals=None if signals == "all" else list(signals), log_interval=interval,
         output=Path(logging.get("output", Path("results") / name)), raw=data,
+        execution=data.get("execution", "fmu"), overrides=overrides,
     )

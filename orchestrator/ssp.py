@@ -21,7 +21,7 @@ from typing import Any
 from kiteguard.fmus.common.roles import load_role
 from kiteguard.fmus.common.units import BASE_UNITS
 
-from .interface import Wiring, checked, fmu_unit
+from .interface import Wiring, check, fmu_unit
 from .scenario import NOISE_CHANNELS, NOISE_RATE, Scenario, VariableMap
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -206,12 +206,12 @@ def _default_experiment(scenario: Scenario) -> ET.Element:
     return experiment
 
 
-def _resources(scenario: Scenario, fmu_dir: Path) -> dict[str, tuple[Path, str]]:
+def _resources(scenario: Scenario, paths: dict[str, Path]) -> dict[str, tuple[Path, str]]:
     """Per role, its FMU file and its name in the package (shared FMUs are stored once)."""
     taken: dict[str, Path] = {}
     out = {}
     for role in scenario.order:
-        path = scenario.fmu_path(role, fmu_dir)
+        path = paths[role]
         name = f"resources/{path.name}"
         if taken.setdefault(name, path) != path:
             name = f"resources/{role}_{path.name}"
@@ -223,14 +223,16 @@ def export_ssp(scenario: Scenario, out: Path, fmu_dir: Path | None = None,
                noise_inputs: bool = True) -> Path:
     """Write ``scenario`` as the SSP 1.0 package ``out``; return its path.
 
-    Built-in FMUs are built into ``fmu_dir`` first; a scenario that fails
-    :func:`check_scenario` raises :class:`ScenarioError`. Without
+    Built-in FMUs are built into ``fmu_dir`` first (an SSP holds FMUs, whatever the
+    scenario's execution); a scenario that fails :func:`check` raises
+    :class:`ScenarioError`. Without
     ``noise_inputs`` the system has no connectors (some masters, libcosim
     among them, load no system-level connectors) and the components' noise
     inputs keep their start values.
     """
-    fmu_dir, descriptions, wiring = checked(scenario, fmu_dir)
-    resources = _resources(scenario, fmu_dir)
+    checked = check(scenario, fmu_dir, execution="fmu")
+    descriptions, wiring = checked.descriptions, checked.wiring
+    resources = _resources(scenario, checked.paths)
     root = ET.Element(_q(SSD_NS, "SystemStructureDescription"), version="1.0",
                       name=scenario.name, generationTool="kiteguard")
     if scenario.raw.get("description"):

@@ -12,19 +12,19 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from kiteguard.fmus import ROLES
 from kiteguard.fmus.common.roles import load_role
 from kiteguard.orchestrator.build import SOURCE_DIR, build, fmu_path, source_hash
 from kiteguard.orchestrator.master import System
+from kiteguard.orchestrator.registry import roles
 from kiteguard.orchestrator.scenario import load_scenario
 
 
-@pytest.mark.parametrize("role", ROLES)
+@pytest.mark.parametrize("role", roles())
 def test_fmu_validates_without_problems(fmu_dir: Path, role: str) -> None:
     assert validate_fmu(str(fmu_path(role, fmu_dir))) == []
 
 
-@pytest.mark.parametrize("role", ROLES)
+@pytest.mark.parametrize("role", roles())
 def test_fmu_declares_role_variables_with_units(fmu_dir: Path, role: str) -> None:
     md = read_model_description(str(fmu_path(role, fmu_dir)))
     assert md.fmiVersion == "2.0" and md.coSimulation is not None
@@ -43,9 +43,9 @@ def test_fmu_declares_role_variables_with_units(fmu_dir: Path, role: str) -> Non
 
 
 def test_build_is_skipped_while_sources_are_unchanged(fmu_dir: Path) -> None:
-    before = {r: fmu_path(r, fmu_dir).stat().st_mtime_ns for r in ROLES}
+    before = {r: fmu_path(r, fmu_dir).stat().st_mtime_ns for r in roles()}
     build(fmu_dir)
-    assert {r: fmu_path(r, fmu_dir).stat().st_mtime_ns for r in ROLES} == before
+    assert {r: fmu_path(r, fmu_dir).stat().st_mtime_ns for r in roles()} == before
 
 
 def test_build_reruns_when_the_stamp_differs(tmp_path: Path) -> None:
@@ -69,7 +69,7 @@ def test_source_hash_changes_with_the_sources(tmp_path: Path) -> None:
 
 def test_fmus_bundle_the_hashed_package_only(fmu_dir: Path) -> None:
     digest = source_hash()
-    for role in ROLES:
+    for role in roles():
         names = zipfile.ZipFile(fmu_path(role, fmu_dir)).namelist()
         top = {n.split("/")[1] for n in names if n.startswith("resources/") and n.count("/") > 1}
         assert top == {f"kiteguard_fmus_{digest}", "pythonfmu"}
@@ -94,6 +94,6 @@ def test_slave_module_namespace_survives_pythonfmu_instantiation(fmu_dir: Path) 
 
     System(load_scenario("default", ["stop_time=0.1"]), fmu_dir).run()
     gc.collect()
-    for role in ROLES:
+    for role in roles():
         module = sys.modules[f"kiteguard_{role}_{source_hash()}"]
         assert sys.getrefcount(module.__dict__) >= 3

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kiteguard.orchestrator.cycles import RUPTURE_FORCE, cycle_summary
 from kiteguard.orchestrator.master import System, run_scenario
+from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE, cycle_summary
 from kiteguard.orchestrator.scenario import load_scenario
 
 DT = 0.1  # s, the logging interval of the synthetic runs

@@ -8,7 +8,7 @@ import pytest
 
 from kiteguard.orchestrator.cli import main
 from kiteguard.orchestrator.errors import ScenarioError
-from kiteguard.orchestrator.interface import check_scenario
+from kiteguard.orchestrator.interface import check_scenario, resolve
 from kiteguard.orchestrator.scenario import apply_overrides, load_scenario, schema
 
 BASE = """
@@ -26,7 +26,7 @@ def problems_of(path: Path, fmu_dir: Path, overrides: list[str] | None = None) -
         scenario = load_scenario(path, overrides)
     except ScenarioError as exc:
         return [str(p) for p in exc.problems]
-    return [str(p) for p in check_scenario(scenario, fmu_dir)[2]]
+    return [str(p) for p in check_scenario(scenario, resolve(scenario, fmu_dir)[1])[2]]
 
 
 def test_schema_is_valid_json_schema() -> None:

@@ -13,7 +13,7 @@ import pytest
 from kiteguard.fmus.common.roles import load_role
 from kiteguard.fmus.common.units import BASE_UNITS
 from kiteguard.orchestrator.cli import main
-from kiteguard.orchestrator.interface import derive_wiring
+from kiteguard.orchestrator.interface import derive_wiring, resolve
 from kiteguard.orchestrator.scenario import (
     NOISE_CHANNELS,
     Scenario,
@@ -141,12 +141,12 @@ def test_one_component_per_role_with_its_fmu(exported: Exported, fmu_dir: Path) 
     assert sorted(c.get("name") for c in components) == sorted(sc.components)
     for role in sc.components:
         comp = exported.component(role)
-        fmu = sc.fmu_path(role, fmu_dir)
+        fmu = resolve(sc, fmu_dir, "fmu")[1][role]
         assert comp.get("type") == "application/x-fmu-sharedlibrary"
         assert comp.get("source") == f"resources/{fmu.name}"
         assert exported.files[comp.get("source")] == fmu.read_bytes()
     assert sorted(exported.files) == sorted(
-        [SSD_FILE] + [f"resources/{sc.fmu_path(r, fmu_dir).name}" for r in sc.components])
+        [SSD_FILE] + [f"resources/{resolve(sc, fmu_dir, 'fmu')[1][r].name}" for r in sc.components])
 
 
 def test_connectors_follow_the_role_contract(exported: Exported) -> None:

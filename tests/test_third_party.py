@@ -19,7 +19,7 @@ from fmpy.validation import validate_fmu
 
 from kiteguard.orchestrator.build import fmu_path
 from kiteguard.orchestrator.errors import ScenarioError
-from kiteguard.orchestrator.interface import check_scenario
+from kiteguard.orchestrator.interface import check_scenario, resolve
 from kiteguard.orchestrator.master import System
 from kiteguard.orchestrator.scenario import builtin_scenarios, load_scenario
 
@@ -105,7 +105,7 @@ def test_c_fmu_validates_and_rejects_bad_references(monitor_fmu: Path) -> None:
 def test_third_party_monitor_matches_builtin(monitor_fmu: Path, fmu_dir: Path,
                                              tmp_path: Path) -> None:
     scenario = load_scenario(_third_party_scenario(tmp_path, monitor_fmu, MAPPING))
-    assert check_scenario(scenario, fmu_dir)[2] == []
+    assert check_scenario(scenario, resolve(scenario, fmu_dir)[1])[2] == []
     third = System(scenario, fmu_dir).run(seed=1)
     builtin = System(load_scenario(DEFAULT, [f"components.monitor.parameters.margin={MARGIN}"]),
                      fmu_dir).run(seed=1)
@@ -132,7 +132,7 @@ def test_bad_mapping_names_component_and_variable(monitor_fmu: Path, fmu_dir: Pa
                                                   tmp_path: Path, mapping: dict, variable: str,
                                                   words: str) -> None:
     scenario = load_scenario(_third_party_scenario(tmp_path, monitor_fmu, mapping))
-    problems = check_scenario(scenario, fmu_dir)[2]
+    problems = check_scenario(scenario, resolve(scenario, fmu_dir)[1])[2]
     assert problems and all(p.component == "monitor" and p.variable.startswith(variable)
                             for p in problems), problems
     assert any(words in p.message for p in problems), problems

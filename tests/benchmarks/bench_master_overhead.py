@@ -23,10 +23,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: the c
 
 from cfmu import CFmu, Var, build_fmu, find_compiler  # noqa: E402
 
-from kiteguard.fmus import ROLES  # noqa: E402
 from kiteguard.fmus.common.roles import load_role, role_variables  # noqa: E402
 from kiteguard.orchestrator.master import System  # noqa: E402
-from kiteguard.orchestrator.scenario import DEFAULT_ORDER, Scenario, load_scenario  # noqa: E402
+from kiteguard.orchestrator.registry import roles  # noqa: E402
+from kiteguard.orchestrator.scenario import Scenario, load_scenario  # noqa: E402
 
 STEP = 0.01  # s, base communication step of every run
 
@@ -34,7 +34,7 @@ STEP = 0.01  # s, base communication step of every run
 def trivial_fmus(out: Path) -> dict[str, Path]:
     """One C FMU per role with exactly the role's variables and an empty doStep."""
     paths = {}
-    for role in ROLES:
+    for role in roles():
         variables = tuple(
             Var(v["name"], v["causality"], v["type"], v.get("unit"),
                 v.get("start", False if v["type"] == "Boolean" else 0),
@@ -95,15 +95,15 @@ def bench_libcosim(fmus: dict[str, Path], stop: float,
     walls = []
     for _ in range(repeat):
         execution = CosimExecution.from_step_size(step_size=round(STEP * 1e9))
-        slaves = [CosimLocalSlave(str(fmus[role]), role) for role in DEFAULT_ORDER]
+        slaves = [CosimLocalSlave(str(fmus[role]), role) for role in roles()]
         index = {role: execution.add_local_slave(slave)
-                 for role, slave in zip(DEFAULT_ORDER, slaves, strict=True)}
+                 for role, slave in zip(roles(), slaves, strict=True)}
         refs = {role: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
                 for role, i in index.items()}
         connect = {"Real": execution.connect_real_variables,
                    "Integer": execution.connect_integer_variables,
                    "Boolean": execution.connect_boolean_variables}
-        for role in DEFAULT_ORDER:
+        for role in roles():
             for var in role_variables(role, "input"):
                 src_role, src_var = var["source"].split(".", 1)
                 if src_role == "noise":
@@ -116,7 +116,7 @@ def bench_libcosim(fmus: dict[str, Path], stop: float,
         assert ok, "libcosim simulation failed"
         assert abs(execution.status().current_time * 1e-9 - stop) < 1e-6
         del execution, slaves  # the execution first: it still uses the slaves
-    return min(walls), round(stop / STEP) * len(DEFAULT_ORDER), "ok"
+    return min(walls), round(stop / STEP) * len(roles()), "ok"
 
 
 def main() -> int:

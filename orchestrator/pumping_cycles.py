@@ -1,11 +1,12 @@
 """Pumping-cycle metrics of one run, derived from its logged time series.
 
-The master adds :func:`cycle_summary` to every run's summary (also to a failed run's,
-from the rows logged up to the failure). Signals are found by variable name, whatever
-the component is called: the column ``"<component>.<variable>"`` whose variable part is
-``flight_mode``, ``cycle_count``, ``tether_force_set``, ``path_error`` (controller),
-``force_ground``, ``reel_speed`` (tether_winch), ``position_O_z``, ``airspeed``,
-``alpha`` (aircraft). A field whose signals were not logged is left out; nothing raises.
+The :class:`PumpingCycleMetrics` observer adds :func:`cycle_summary` to a run's summary
+(also to a failed run's, from the rows logged up to the failure). Signals are found by
+variable name, whatever the component is called: the column ``"<component>.<variable>"``
+whose variable part is ``flight_mode``, ``cycle_count``, ``tether_force_set``,
+``path_error`` (controller), ``force_ground``, ``reel_speed`` (tether_winch),
+``position_O_z``, ``airspeed``, ``alpha`` (aircraft). A field whose signals were not
+logged is left out; nothing raises.
 
 Definitions (``t_i`` the logged times, all quantities SI):
 
@@ -201,3 +202,14 @@ def _max(x: np.ndarray) -> float | None:
 
 def _rms(x: np.ndarray) -> float | None:
     return _num(float(np.sqrt(np.mean(x * x)))) if x.size else None
+
+
+class PumpingCycleMetrics:
+    """Observer: the pumping-cycle, upset and envelope fields of :func:`cycle_summary`."""
+
+    def attach(self, builder: Any) -> None:
+        """Nothing to do while stepping: the fields come from the recorded rows."""
+
+    def finish(self, result: Any) -> dict[str, Any]:
+        columns = dict(zip(result.columns, result.data.T, strict=True))
+        return cycle_summary(result.time, columns, result.summary["error"])

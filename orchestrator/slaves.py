@@ -1,0 +1,189 @@
+"""Slaves: what fills a role in a System, behind one interface.
+
+- :class:`FmuSlave`: an FMI 2.0 co-simulation FMU loaded with fmpy (built-in or
+  third-party), called through its C entry points by the stepping kernel;
+- :class:`InProcessSlave`: a built-in component's plain model object (the same
+  ``fmus/<role>/model.py`` code its FMU bundles), whose ``inputs``/``outputs``
+  arrays the kernel copies and whose ``step(t, h)`` it calls, with no FMI round trip.
+
+Both lay out their part of the plan from the same lists of (role variable, bus
+position) and initialise the same way: parameters, inputs from the bus, then
+outputs to the bus.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Callable
+from typing import Any
+
+from . import _stepper, fmu_cache
+from .plan import FMI_STATUS, PlanBuilder, Slave, pointer
+from .scenario import Component
+
+Wired = list[tuple[str, int]]  # (role variable, bus position)
+_FMI_WARNING = 1
+_CASTS: dict[str, Callable[[Any], Any]] = {"Real": float, "Integer": int, "Boolean": bool,
+                                            "String": str}
+
+
+def _function(dll: Any, name: str) -> int:
+    return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value or 0
+
+
+class SlaveFailure(RuntimeError):
+    """A slave's set-up or initialisation failed; the message says which call and why."""
+
+
+class FmuSlave:
+    """A loaded FMU filling ``role`` (one live instance per FMU file and process)."""
+
+    def __init__(self, component: Component, path: Any, description: Any) -> None:
+        self.role = component.role
+        self.component = component
+        self.description = description
+        self.live = fmu_cache.live_fmu(path, component.role)
+        self._vr = {v.name: v.valueReference for v in description.modelVariables}
+        self._type = {v.name: v.type for v in description.modelVariables}
+        self._start = {v.name: v.start for v in description.modelVariables}
+        self._parameters = [(self._type[n], self._vr[n], v)
+                            for n, v in component.parameters.items()]
+        self._constants: list[tuple[str, int, Any]] = []
+        self.index_of: dict[str, tuple[Any, int]] = {}  # input -> (bus-index array, position)
+
+    def output_start(self, name: str) -> float | None:
+        """Start value of role output ``name`` in SI, if the FMU declares one."""
+        vmap = self.component.fmu_name(name)
+        start = self._start[vmap.name]
+        if start is None:
+            return None
+        value = float(start in (True, "true", "1")) if self._type[vmap.name] == "Boolean" \
+            else float(start)
+        return (value - vmap.offset) / vmap.scale
+
+    def set_constant(self, name: str, value: Any) -> None:
+        """Input ``name`` is the constant ``value``: set in initialisation only."""
+        vmap = self.component.fmu_name(name)
+        type_ = self._type[vmap.name]
+        self._constants.append((type_, self._vr[vmap.name],
+                                vmap.scale * value + vmap.offset if type_ == "Real" else value))
+
+    def lay_out(self, builder: PlanBuilder, inputs: Wired, outputs: Wired, every: int) -> None:
+        """Add this slave's record: set groups for ``inputs``, get groups for ``outputs``."""
+        dll = self.live.slave.dll
+        groups = {"Set": [], "Get": []}
+        for kind, wired in (("Set", inputs), ("Get", outputs)):
+            by_type: dict[str, list[tuple[str, int]]] = {}
+            for name, index in wired:
+                by_type.setdefault(self._type[self.component.fmu_name(name).name], []).append(
+                    (name, index))
+            for type_, entries in by_type.items():
+                maps = [self.component.fmu_name(n) for n, _ in entries]
+                group, index = builder.group(type_, _function(dll, f"fmi2{kind}{type_}"),
+                                             [self._vr[m.name] for m in maps],
+                                             [i for _, i in entries], [m.scale for m in maps],
+                                             [m.offset for m in maps])
+                if kind == "Set":
+                    self.index_of.update({n: (index, k) for k, (n, _) in enumerate(entries)})
+                groups[kind].append(group)
+        builder.add_slave(Slave(kind=_stepper.SLAVE_FMU, every=every,
+                                step_size=self.component.step_size,
+                                handle=self.live.slave.component,
+                                do_step=_function(dll, "fmi2DoStep"), n_set=len(groups["Set"]),
+                                n_get=len(groups["Get"])), groups["Set"] + groups["Get"])
+
+    def initialize(self, stop_time: float, set_inputs: Callable[[], None]) -> None:
+        """Reset (after a run), set up, parameters and constants, inputs, exit init mode."""
+        s, live, stage = self.live.slave, self.live, "fmi2Reset"
+        try:
+            if live.used:
+                status = s.dll.fmi2Reset(s.component)
+                if status > _FMI_WARNING:
+                    raise RuntimeError(FMI_STATUS.get(status, status))
+            live.used = True
+            stage = "fmi2SetupExperiment"
+            s.setupExperiment(startTime=0.0, stopTime=stop_time)
+            stage = "fmi2EnterInitializationMode"
+            s.enterInitializationMode()
+            for type_, vr, value in self._parameters + self._constants:
+                stage = f"fmi2Set{type_} of parameter or constant input (vr {vr})"
+                getattr(s, f"set{type_}")([vr], [value])
+            stage = "fmi2Set of the inputs"
+            set_inputs()
+            stage = "fmi2ExitInitializationMode"
+            errors = live.errors
+            s.exitInitializationMode()
+            if live.errors > errors:
+                raise RuntimeError("the FMU logged an error")
+        except SlaveFailure:
+            raise
+        except Exception as exc:  # fmpy raises FMICallException; report the FMU's words
+            raise SlaveFailure(f"{stage} failed ({exc}){self.last_message()}") from None
+
+    def last_message(self) -> str:
+        return f"; FMU says: {self.live.messages[-1]}" if self.live.messages else ""
+
+    def step_failure(self, status: int) -> str:
+        return f"fmi2DoStep returned {FMI_STATUS.get(status, status)}{self.last_message()}"
+
+
+class InProcessSlave:
+    """A built-in model object filling ``role``, stepped by the kernel without FMI."""
+
+    def __init__(self, component: Component, model_class: type) -> None:
+        self.role = component.role
+        self.component = component
+        self.model = model_class()
+        types = {p.name: p.type for p in model_class.PARAMETERS}
+        self._parameters = [(n, _CASTS[types[n]](v)) for n, v in component.parameters.items()]
+        self._failure = ""
+        self.index_of: dict[str, tuple[Any, int]] = {}
+
+    def output_start(self, name: str) -> float:
+        """The model's value of output ``name`` before initialisation."""
+        return float(self.model.outputs[self.model.output_index(name)])
+
+    def input_start(self, name: str) -> float:
+        """The model's own value of input ``name`` (an unconnected input keeps it)."""
+        return float(self.model.inputs[self.model.input_index(name)])
+
+    def lay_out(self, builder: PlanBuilder, inputs: Wired, outputs: Wired, every: int) -> None:
+        """Add this slave's record; ``inputs`` must cover every role input, in order."""
+        model = self.model
+        if [n for n, _ in inputs] != list(model.INPUTS) or \
+                [n for n, _ in outputs] != list(model.OUTPUTS):
+            raise ValueError(f"{self.role}: in-process slaves take every role variable in order")
+        input_index = builder.index([i for _, i in inputs])
+        self.index_of = {n: (input_index, k) for k, (n, _) in enumerate(inputs)}
+        builder.add_slave(Slave(kind=_stepper.SLAVE_IN_PROCESS, every=every,
+                                step_size=self.component.step_size, step=self._step,
+                                inputs=pointer(model.inputs, ctypes.c_double),
+                                input_index=pointer(input_index, ctypes.c_int64),
+                                n_inputs=len(inputs),
+                                outputs=pointer(model.outputs, ctypes.c_double),
+                                output_index=pointer(builder.index([i for _, i in outputs]),
+                                                     ctypes.c_int64),
+                                n_outputs=len(outputs)))
+
+    def _step(self, t: float, h: float) -> None:
+        try:
+            self.model.step(t, h)
+        except Exception as exc:
+            self._failure = f"{self.role} at t = {t:.6g} s: {exc}"
+            raise
+
+    def initialize(self, stop_time: float, set_inputs: Callable[[], None]) -> None:
+        """Parameters, inputs from the bus, then the model's ``initialize()``."""
+        try:
+            for name, value in self._parameters:
+                setattr(self.model, name, value)
+            set_inputs()
+            self.model.initialize()
+        except Exception as exc:
+            raise SlaveFailure(f"initialization failed: {exc}") from None
+
+    def last_message(self) -> str:
+        return f"; model says: {self._failure}" if self._failure else ""
+
+    def step_failure(self, status: int) -> str:
+        return f"step raised {self._failure}"
