@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kiteguard.analysis.cli import main
 from kiteguard.fmus.common.roles import role_variables
-from kiteguard.orchestrator.cli import main
 from kiteguard.orchestrator.master import System, run_scenario
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.theta import samples_needed, theta_from_seed

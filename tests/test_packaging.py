@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from kiteguard.orchestrator.cli import main
+from kiteguard.analysis.cli import main
 
 SUBCOMMANDS = ["build", "check", "run", "export-ssp", "ss", "train", "report"]
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 
-from kiteguard.orchestrator.cli import main
+from kiteguard.analysis.cli import main
 from kiteguard.orchestrator.master import run_scenario
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from kiteguard.orchestrator.cli import main
+from kiteguard.analysis.cli import main
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.interface import check_scenario, resolve
 from kiteguard.orchestrator.scenario import apply_overrides, load_scenario, schema

@@ -10,9 +10,9 @@ from pathlib import Path
 import fmpy
 import pytest
 
+from kiteguard.analysis.cli import main
 from kiteguard.fmus.common.roles import load_role
 from kiteguard.fmus.common.units import BASE_UNITS
-from kiteguard.orchestrator.cli import main
 from kiteguard.orchestrator.interface import derive_wiring, resolve
 from kiteguard.orchestrator.scenario import (
     NOISE_CHANNELS,

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from kiteguard.analysis.cli import main
 from kiteguard.analysis.executors import AnalyticModel, AWEModel, DaskExecutor, ProcessExecutor
 from kiteguard.analysis.limit_states import PROBLEMS, linear, make_problem
 from kiteguard.analysis.study import RunStore, StudyError, run_study
@@ -29,7 +30,6 @@ from kiteguard.analysis.subset import (
     monte_carlo,
     subset_simulation,
 )
-from kiteguard.orchestrator.cli import main
 
 
 def test_reference_problems_match_monte_carlo() -> None:
@@ -290,7 +290,7 @@ def test_ss_command_runs_a_builtin_scenario_by_name(tmp_path) -> None:
     threshold of 1 N is reached at level 0, so ten simulations end the study."""
     import json
 
-    from kiteguard.orchestrator.cli import main
+    from kiteguard.analysis.cli import main
 
     out = tmp_path / "ss"
     assert main(["ss", "default", "--out", str(out), "--workers", "1", "--n-per-level", "10",
@@ -305,7 +305,7 @@ def test_ss_keeps_the_csvs_the_setting_asks_for(tmp_path) -> None:
     --keep-csv failures: exactly the runs at or above the threshold."""
     import json
 
-    from kiteguard.orchestrator.cli import main
+    from kiteguard.analysis.cli import main
 
     def study(name: str, *extra: str) -> tuple[Path, list[dict]]:
         out = tmp_path / name

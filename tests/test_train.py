@@ -215,7 +215,7 @@ def test_final_fit_memory_is_checked_before_any_work(tmp_path: Path) -> None:
 def test_cli_names_the_components_option_when_memory_is_short(
         study: tuple[tr.TrainResult, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
         monkeypatch: pytest.MonkeyPatch) -> None:
-    from kiteguard.orchestrator.cli import main
+    from kiteguard.analysis.cli import main
 
     monkeypatch.setattr(tr, "available_memory", lambda: 1e4)
     _, runs = study

@@ -1,13 +1,19 @@
-"""The ``kiteguard`` command line: build, check, run, export-ssp, ss, train, report."""
+"""The ``kiteguard`` command line: build, check, run, export-ssp, ss, mc, train, report.
+
+It sits above both the master (:mod:`kiteguard.orchestrator`) and the analysis, so
+neither imports the other's front end: one table of handlers, one mapping from the
+errors a user can cause to exit code 2 with one ``error:`` line each.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
-from .errors import ScenarioError
+from kiteguard.orchestrator.errors import ScenarioError
 
 DEFAULT_SCENARIO = "nominal"
 
@@ -16,6 +22,13 @@ def _fmu_dir_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fmu-dir", type=Path, default=None,
                    help="folder of the built-in FMUs (default: $KITEGUARD_FMU_DIR or "
                         "~/.cache/kiteguard/fmus)")
+
+
+def _execution_arg(p: argparse.ArgumentParser, default: str | None) -> None:
+    shown = default or "the scenario's execution key, else fmu"
+    p.add_argument("--execution", choices=("fmu", "in_process"), default=default,
+                   help="how the built-in components run: as FMUs through FMI, or as their "
+                        f"plain models in this process (default: {shown})")
 
 
 def _set_arg(p: argparse.ArgumentParser) -> None:
@@ -43,6 +56,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", type=Path)
     _set_arg(p)
     _fmu_dir_arg(p)
+    _execution_arg(p, None)
 
     p = sub.add_parser("run", help="run a scenario, write the CSV and summary.json",
                        description="Run one scenario and write DIR/<scenario>.csv and "
@@ -56,6 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="seed of the noise input theta")
     _set_arg(p)
     _fmu_dir_arg(p)
+    _execution_arg(p, None)
 
     p = sub.add_parser("export-ssp", help="export a scenario's system as an SSP 1.0 package",
                        description="Write an SSP 1.0 package (SystemStructure.ssd, FMUs under "
@@ -129,91 +144,104 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _problems_exit(exc: ScenarioError) -> int:
-    for problem in exc.problems:
-        print(f"error: {problem}", file=sys.stderr)
-    return 2
+def _build(args: argparse.Namespace) -> int:
+    from kiteguard.orchestrator.build import build, default_fmu_dir
+
+    for role, path in build(args.out or default_fmu_dir(), force=args.force).items():
+        print(f"{role}: {path}")
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from kiteguard.orchestrator.interface import check
+    from kiteguard.orchestrator.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    checked = check(scenario, args.fmu_dir, args.execution)
+    print(f"{args.scenario}: ok ({len(scenario.components)} components, "
+          f"execution {checked.execution})")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from kiteguard.orchestrator.master import run_scenario
+
+    summary = run_scenario(args.scenario, args.out, args.seed, args.overrides, args.fmu_dir,
+                           progress=True, execution=args.execution).summary
+    print(json.dumps(summary, indent=1))
+    if summary["status"] != "ok":
+        print(f"error: {summary['error']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _export_ssp(args: argparse.Namespace) -> int:
+    from kiteguard.orchestrator.scenario import load_scenario
+    from kiteguard.orchestrator.ssp import export_ssp
+
+    scenario = load_scenario(args.scenario, args.overrides)
+    print(export_ssp(scenario, args.output, args.fmu_dir, args.noise_inputs))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report import report
+
+    for path in report(args.run_dir):
+        print(path)
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from .train import main_train
+
+    return main_train(args.study_dir, args.out, args.components, args.jobs)
+
+
+def _ss(args: argparse.Namespace) -> int:
+    from .study import run_file
+
+    summary = run_file(args.file, args.out, args.workers, args.scheduler, args.resume,
+                       args.seed, args.n_per_level, args.threshold, args.overrides,
+                       args.fmu_dir, progress=True, keep_csv=args.keep_csv)
+    print(json.dumps({k: v for k, v in summary.items() if k != "levels"}, indent=1))
+    return 0
+
+
+def _mc(args: argparse.Namespace) -> int:
+    from .campaign import run_campaign
+
+    fmu_dir = str(args.fmu_dir) if args.fmu_dir else None
+    stats = run_campaign(args.scenario, args.out, args.seeds, args.first_seed, args.workers,
+                         args.overrides, fmu_dir, progress=True)
+    print(json.dumps(stats, indent=1))
+    return 0 if not stats["failed_runs"] else 1
+
+
+HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "build": _build, "check": _check, "run": _run, "export-ssp": _export_ssp,
+    "report": _report, "train": _train, "ss": _ss, "mc": _mc,
+}
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """Errors of the input (scenario, study folder, data), not of kiteguard: exit 2."""
+    from .study import StudyError
+
+    return (StudyError, FileNotFoundError, MemoryError, ValueError)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        if args.command == "build":
-            from .build import build, default_fmu_dir
-
-            out = args.out or default_fmu_dir()
-            for role, path in build(out, force=args.force).items():
-                print(f"{role}: {path}")
-            return 0
-        if args.command == "check":
-            from .interface import check
-            from .scenario import load_scenario
-
-            scenario = load_scenario(args.scenario, args.overrides)
-            check(scenario, args.fmu_dir)
-            print(f"{args.scenario}: ok ({len(scenario.components)} components)")
-            return 0
-        if args.command == "run":
-            from .master import run_scenario
-
-            result = run_scenario(args.scenario, args.out, args.seed, args.overrides,
-                                  args.fmu_dir, progress=True)
-            summary = result.summary
-            print(json.dumps(summary, indent=1))
-            if summary["status"] != "ok":
-                print(f"error: {summary['error']}", file=sys.stderr)
-                return 1
-            return 0
-        if args.command == "export-ssp":
-            from .scenario import load_scenario
-            from .ssp import export_ssp
-
-            scenario = load_scenario(args.scenario, args.overrides)
-            print(export_ssp(scenario, args.output, args.fmu_dir, args.noise_inputs))
-            return 0
-        if args.command == "report":
-            from kiteguard.analysis.report import report
-
-            try:
-                figures = report(args.run_dir)
-            except FileNotFoundError as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
-            for path in figures:
-                print(path)
-            return 0
-        if args.command == "train":
-            from kiteguard.analysis.train import main_train
-
-            try:
-                return main_train(args.study_dir, args.out, args.components, args.jobs)
-            except (FileNotFoundError, MemoryError, ValueError) as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
-        if args.command == "ss":
-            from kiteguard.analysis.study import StudyError, run_file
-
-            try:
-                summary = run_file(args.file, args.out, args.workers, args.scheduler,
-                                   args.resume, args.seed, args.n_per_level, args.threshold,
-                                   args.overrides, args.fmu_dir, progress=True,
-                                   keep_csv=args.keep_csv)
-            except StudyError as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
-            print(json.dumps({k: v for k, v in summary.items() if k != "levels"}, indent=1))
-            return 0
-        if args.command == "mc":
-            from kiteguard.analysis.campaign import run_campaign
-
-            fmu_dir = str(args.fmu_dir) if args.fmu_dir else None
-            stats = run_campaign(args.scenario, args.out, args.seeds, args.first_seed,
-                                 args.workers, args.overrides, fmu_dir, progress=True)
-            print(json.dumps(stats, indent=1))
-            return 0 if not stats["failed_runs"] else 1
+        return HANDLERS[args.command](args)
     except ScenarioError as exc:
-        return _problems_exit(exc)
-    return 2
+        for problem in exc.problems:
+            print(f"error: {problem}", file=sys.stderr)
+        return 2
+    except _user_errors() as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
