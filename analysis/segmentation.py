@@ -42,7 +42,7 @@ def column(name: str, source: str) -> Signal:
 def wind_w(name: str, axis: int, prefix: str = "wind.") -> Signal:
     """Wind component ``axis`` (0, 1, 2 = x, y, z) in frame W from the O-frame wind.
 
-    W: x downwind, z up (design/control.md, Frames); the rotation is the monitor's
+    W: x downwind, z up (the path frame of the controller); the rotation is the monitor's
     own (:func:`kiteguard.fmus.monitor.svm.wind_w`), so training and the online
     predictor see the same signal.
     """

@@ -6,7 +6,7 @@
   z = C^-1 x) makes Euclidean distances in z Mahalanobis distances in x;
   SMOTE interpolates linearly, so mapping the synthetic points back with C
   is exact. Same neighbours as a Mahalanobis ball tree, ~20x faster
-  (figures in design/analysis.md).
+  (11.5 s against 234 s for 640k synthetic points from 60k minority, 9-D).
 - :func:`forward_select`: greedy forward selection, stratified 10-fold CV,
   mean Matthews correlation coefficient, stop when the relative MCC gain of
   the best candidate is below 1e-4 (paper; Fulcher 2014).

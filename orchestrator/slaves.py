@@ -61,6 +61,16 @@ class FmuSlave:
             else float(start)
         return (value - vmap.offset) / vmap.scale
 
+    def input_start(self, name: str) -> float | None:
+        """Start value of role input ``name`` in SI (what an unconnected input keeps)."""
+        vmap = self.component.fmu_name(name)
+        start = self._start[vmap.name]
+        if start is None:
+            return None
+        value = float(start in (True, "true", "1")) if self._type[vmap.name] == "Boolean" \
+            else float(start)
+        return (value - vmap.offset) / vmap.scale
+
     def set_constant(self, name: str, value: Any) -> None:
         """Input ``name`` is the constant ``value``: set in initialisation only."""
         vmap = self.component.fmu_name(name)

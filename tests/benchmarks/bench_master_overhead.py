@@ -78,7 +78,8 @@ def bench_master(scenario: Scenario, fmu_dir: Path | None,
         walls.append(time.perf_counter() - started)
     wall = min(walls)
     steps = result.summary["steps"]
-    return wall, sum(-(-steps // inst.every) for inst in system.instances), (
+    every = [round(s.component.step_size / scenario.step_size) for s in system.slaves]
+    return wall, sum(-(-steps // k) for k in every), (
         "ok" if result.summary["status"] == "ok" else f"error at step {steps}")
 
 

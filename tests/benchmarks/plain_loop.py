@@ -1,65 +1,68 @@
 """The plain component models of a built-in scenario stepped in Python, timed per model.
 
-The benchmarks compare a run through FMI with this loop to split the wall time into
-each model's own compute and the rest (pythonfmu calls and the master). Inputs come
-from the role contracts' default sources among the scenario's components (and the
-noise), or from the scenario's constant connections, in the master's order and rates.
+The floor of a closed-loop run: no master and no FMI, only each model's own
+``step`` between two indexed copies of its ``inputs`` and ``outputs`` arrays. Inputs
+come from the role contracts' default sources among the scenario's components (and
+the noise), or from the scenario's constant connections, in the master's order and
+rates; unconnected inputs keep the model's own values.
 """
 
 from __future__ import annotations
 
 import time
 
-from kiteguard.fmus.aircraft.model import RigidBodyAircraft
-from kiteguard.fmus.common.roles import role_variables
-from kiteguard.fmus.controller.model import PumpingCycleController
-from kiteguard.fmus.tether_winch.model import ParticleTetherWinch
-from kiteguard.fmus.wind.model import WindModel
-from kiteguard.orchestrator.scenario import NOISE_RATE, load_scenario
-from kiteguard.orchestrator.theta import theta_from_seed
+import numpy as np
 
-MODELS = {"wind": WindModel, "aircraft": RigidBodyAircraft,
-          "tether_winch": ParticleTetherWinch, "controller": PumpingCycleController}
+from kiteguard.fmus.common.roles import role_variables
+from kiteguard.orchestrator.registry import builtin_model_class
+from kiteguard.orchestrator.scenario import NOISE_CHANNELS, NOISE_RATE, load_scenario
+from kiteguard.orchestrator.theta import theta_from_seed
 
 
 def models_alone(scenario_name: str, stop: float, seed: int = 0) -> dict[str, float]:
-    """Wall time (s) of each plain model over ``stop`` s of the scenario."""
-    scenario = load_scenario(scenario_name)
+    """Wall time (s) of each plain model's ``step`` over ``stop`` s of the scenario."""
+    scenario = load_scenario(scenario_name, [f"stop_time={stop}"])
     h = scenario.step_size
-    models = {role: MODELS[role]() for role in MODELS if role in scenario.components}
-    constants = {key: value for key, value in scenario.connections.items()
-                 if not isinstance(value, str)}
-    sources = {role: [(v["name"], *v["source"].split(".")) for v in role_variables(role, "input")
-                      if f"{role}.{v['name']}" not in constants
-                      and v.get("source", ".").split(".")[0] in (*models, "noise")]
-               for role in models}
-    theta = theta_from_seed(seed, stop)
-    every = {role: round(scenario.components[role].step_size / h) for role in models}
-
-    def feed(role: str, t: float) -> None:
-        for name, source, variable in sources[role]:
-            value = theta[int(t * NOISE_RATE + 1e-9), "uvw".index(variable[-1])] \
-                if source == "noise" else getattr(models[source], variable)
-            setattr(models[role], name, value)
-
+    roles = [r for r in scenario.order if r != "monitor"]
+    models = {role: builtin_model_class(role)() for role in roles}
+    columns = [f"noise.{c}" for c in NOISE_CHANNELS] + [
+        f"{role}.{v['name']}" for role in roles for v in role_variables(role, "output")]
+    where = {name: i for i, name in enumerate(columns)}
+    bus = np.zeros(len(columns))
+    feeds = {}
     for role, model in models.items():
         for name, value in scenario.components[role].parameters.items():
             setattr(model, name, value)
-        for key, value in constants.items():
+        pairs = [(k, where[v["source"]]) for k, v in enumerate(role_variables(role, "input"))
+                 if v["source"] in where and f"{role}.{v['name']}" not in scenario.connections]
+        for key, value in scenario.connections.items():
             target, name = key.split(".")
-            if target == role:
-                setattr(model, name, value)
-        feed(role, 0.0)
+            if target == role and not isinstance(value, str):
+                model.inputs[model.input_index(name)] = value
+        feeds[role] = (np.asarray([k for k, _ in pairs], dtype=np.intp),
+                       np.asarray([i for _, i in pairs], dtype=np.intp),
+                       np.asarray([where[f"{role}.{n}"] for n in model.OUTPUTS], dtype=np.intp))
+    theta = theta_from_seed(seed, stop)
+    every = {role: round(scenario.components[role].step_size / h) for role in models}
+    bus[0:3] = theta[0]
+    for role, model in models.items():
+        to, source, out = feeds[role]
+        model.inputs[to] = bus[source]
         model.initialize()
+        bus[out] = model.outputs
     spent = dict.fromkeys(models, 0.0)
+    clock = time.perf_counter
     for i in range(round(stop / h)):
+        bus[0:3] = theta[int(i * h * NOISE_RATE + 1e-9)]
         for role, model in models.items():
             if i % every[role]:
                 continue
-            feed(role, i * h)
-            started = time.perf_counter()
+            to, source, out = feeds[role]
+            model.inputs[to] = bus[source]
+            started = clock()
             model.step(i * h, every[role] * h)
-            spent[role] += time.perf_counter() - started
+            spent[role] += clock() - started
+            bus[out] = model.outputs
     return spent
 
 
