@@ -13,11 +13,13 @@ third-party FMU with other names is connected through the scenario's ``mapping``
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+import fmpy
 from fmpy import read_model_description
 
 from kiteguard.fmus.common.roles import load_role, role_variables
@@ -25,8 +27,11 @@ from kiteguard.fmus.common.roles import load_role, role_variables
 from .errors import Problem, ScenarioError
 from .registry import builtin_model_class
 from .scenario import BUILTIN_PREFIX, EXECUTIONS, NOISE_CHANNELS, Scenario
+from .theta import noise_samples
 
 Source = tuple[str, str] | float | bool  # (role or "noise", variable) or a constant
+_PY_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
+INT_MIN, INT_MAX = -2**31, 2**31 - 1  # fmi2Integer is a C int
 
 
 @dataclass(frozen=True)
@@ -89,12 +94,15 @@ def derive_wiring(scenario: Scenario) -> tuple[Wiring, list[Problem]]:
                                         variable=var))
                 continue
             sources[(role, var)] = (src_role, src_var)
+        elif not isinstance(src, _PY_TYPES[target_var["type"]]) or (
+                target_var["type"] != "Boolean" and isinstance(src, bool)):
+            problems.append(Problem(file, f"constant {src!r} does not fit the input's type "
+                                    f"{target_var['type']}", key=key, component=role,
+                                    variable=var))
         else:
             sources[(role, var)] = src
     return Wiring(sources), problems
 
-
-_PY_TYPES = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 
 
 def model_description(role: str) -> Any:
@@ -112,6 +120,35 @@ def model_description(role: str) -> Any:
     return SimpleNamespace(fmiVersion="2.0", coSimulation=True, modelVariables=variables)
 
 
+def _read_fmu(path: Path) -> tuple[Any, str]:
+    """The FMU's model description, or None and why it cannot be loaded here.
+
+    Checks the archive before anything loads its binary: the model description, the
+    shared library for this platform, and a pythonfmu FMU's resources (without them
+    its binary crashes the process).
+    """
+    try:
+        if not path.is_file():
+            return None, f"FMU not found: {path}"
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+        md = read_model_description(str(path), validate=False)
+    except OSError as exc:
+        return None, f"cannot read FMU {path}: {exc.strerror or exc}"
+    except Exception as exc:  # fmpy and zipfile raise several types for broken archives
+        return None, f"cannot read FMU {path}: {exc}"
+    if md.coSimulation is None:
+        return md, ""
+    binary = (f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}"
+              f"{fmpy.sharedLibraryExtension}")
+    if binary not in names:
+        return None, f"{path.name} has no binary for this platform ({binary})"
+    if (md.generationTool or "").startswith("PythonFMU") and \
+            "resources/slavemodule.txt" not in names:
+        return None, f"{path.name} is a pythonfmu FMU without its resources/ (slavemodule.txt)"
+    return md, ""
+
+
 def check_fmu(scenario: Scenario, role: str, path: Path | None) -> tuple[Any, list[Problem]]:
     """Check one component against its role; return its model description and the problems.
 
@@ -121,14 +158,10 @@ def check_fmu(scenario: Scenario, role: str, path: Path | None) -> tuple[Any, li
     key = f"components.{role}"
     if path is None:
         md = model_description(role)
-    elif not path.is_file():
-        return None, [Problem(file, f"FMU not found: {path}", key=f"{key}.fmu", component=role)]
     else:
-        try:
-            md = read_model_description(str(path), validate=False)
-        except Exception as exc:  # fmpy raises several types for broken archives and XML
-            return None, [Problem(file, f"cannot read FMU {path}: {exc}", key=f"{key}.fmu",
-                                  component=role)]
+        md, why = _read_fmu(path)
+        if md is None:
+            return None, [Problem(file, why, key=f"{key}.fmu", component=role)]
     problems = []
     if md.fmiVersion != "2.0" or md.coSimulation is None:
         problems.append(Problem(file, f"{_shown(role, path)} is not an FMI 2.0 co-simulation FMU "
@@ -137,10 +170,20 @@ def check_fmu(scenario: Scenario, role: str, path: Path | None) -> tuple[Any, li
         return md, problems
     by_name = {v.name: v for v in md.modelVariables}
     contract = {v["name"]: v for v in load_role(role)["variables"]}
-    for var in comp.mapping:
+    targets: dict[str, str] = {}
+    for var, vmap in comp.mapping.items():
+        mkey = f"{key}.mapping.{var}"
         if var not in contract:
             problems.append(Problem(file, f"'{var}' is not a variable of role '{role}'",
-                                    key=f"{key}.mapping.{var}", component=role, variable=var))
+                                    key=mkey, component=role, variable=var))
+        elif vmap.transform and contract[var]["type"] != "Real":
+            problems.append(Problem(file, f"scale/offset apply to Real variables, '{var}' is "
+                                    f"{contract[var]['type']}", key=mkey, component=role,
+                                    variable=var))
+        if targets.setdefault(vmap.name, var) != var:
+            problems.append(Problem(file, f"'{var}' and '{targets[vmap.name]}' both map to FMU "
+                                    f"variable '{vmap.name}'", key=mkey, component=role,
+                                    variable=var))
     for name, spec in contract.items():
         vmap = comp.fmu_name(name)
         shown = name if vmap.name == name else f"{name}' (FMU name '{vmap.name}"
@@ -174,6 +217,10 @@ def check_fmu(scenario: Scenario, role: str, path: Path | None) -> tuple[Any, li
                 fv.type != "Boolean" and isinstance(value, bool)):
             problems.append(Problem(file, f"value {value!r} does not fit the parameter's type "
                                     f"{fv.type}", key=pkey, component=role, variable=pname))
+        elif fv.type == "Integer" and not INT_MIN <= value <= INT_MAX:
+            problems.append(Problem(file, f"value {value} is outside the range of an FMI "
+                                    f"Integer ({INT_MIN}..{INT_MAX})", key=pkey,
+                                    component=role, variable=pname))
     return md, problems
 
 
@@ -259,9 +306,11 @@ def check_scenario(scenario: Scenario, paths: dict[str, Path | None]
         problems += found
     wiring, found = derive_wiring(scenario)
     problems += found + check_logging(scenario) + check_overrides(scenario)
-    if scenario.theta_file is not None and not scenario.theta_file.is_file():
-        problems.append(Problem(scenario.file, f"theta file not found: {scenario.theta_file}",
-                                key="noise.theta"))
+    if scenario.theta_file is not None:
+        try:
+            noise_samples(scenario.theta_file, scenario.stop_time)
+        except ValueError as exc:
+            problems.append(Problem(scenario.file, str(exc), key="noise.theta"))
     return descriptions, wiring, problems
 
 

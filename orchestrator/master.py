@@ -178,7 +178,9 @@ class System:
         try:
             self._initialize(theta, stop)
             self.builder.record()
-            self._loop(steps, bar)
+            self._loop(self._finite_noise_steps(theta, steps), bar)
+            if outcome.steps_done < steps:
+                raise self._bad_noise(theta)
         except SimulationError as exc:
             summary["status"], summary["error"] = "error", str(exc)
         else:
@@ -256,6 +258,22 @@ class System:
                 if code:
                     raise self._failure(code)
             self._apply_overrides(done)
+
+    def _finite_noise_steps(self, theta: np.ndarray, steps: int) -> int:
+        """Base steps before the first step that would take a non-finite theta sample."""
+        h, needed = self.scenario.step_size, math.ceil(steps * self.scenario.step_size
+                                                        * NOISE_RATE - 1e-9)
+        bad = np.flatnonzero(~np.isfinite(theta[:needed]).all(axis=1))
+        if not bad.size:
+            return steps
+        return min(steps, math.ceil(bad[0] / NOISE_RATE / h - 1e-9))
+
+    def _bad_noise(self, theta: np.ndarray) -> SimulationError:
+        row = int(np.flatnonzero(~np.isfinite(theta).all(axis=1))[0])
+        channel = int(np.flatnonzero(~np.isfinite(theta[row]))[0])
+        return SimulationError(self.scenario.file, "noise", NOISE_CHANNELS[channel],
+                               row / NOISE_RATE, f"theta sample {row} is {theta[row, channel]} "
+                               "(not finite)")
 
     # -- manipulators: the scenario's overrides ---------------------------------------------
     def _override_events(self) -> list[int]:

@@ -15,13 +15,14 @@ from pathlib import Path
 from typing import Any
 
 import jsonschema
-import yaml
 
+from . import strict_yaml
 from .errors import Problem, ScenarioError
 from .registry import roles
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "scenario.schema.json"
 EXECUTIONS = ("fmu", "in_process")
+MAX_STEPS = 1e9  # base steps of one run
 NOISE_RATE = 10.0  # Hz, rate of the standard-normal noise samples (paper)
 NOISE_CHANNELS = ("eta_u", "eta_v", "eta_w")
 BUILTIN_PREFIX = "builtin:"
@@ -116,7 +117,10 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     parts = key.strip().split(".")
     if parts[0] == "connections" and len(parts) > 2:
         parts = ["connections", ".".join(parts[1:])]
-    return parts, yaml.safe_load(value)
+    try:
+        return parts, strict_yaml.load(value)
+    except strict_yaml.YamlError as exc:
+        raise ValueError(f"--set {text}: the value is {exc}") from None
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
@@ -181,19 +185,33 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     """
     path = resolve_scenario(path)
     file = str(path)
-    if not path.is_file():
-        raise ScenarioError([Problem(file, "scenario file not found")])
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioError([Problem(file, f"not valid YAML: {exc}")]) from exc
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ScenarioError([Problem(file, "scenario file not found")]) from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError([Problem(file, f"not UTF-8 text ({exc.reason} at byte "
+                                     f"{exc.start})")]) from None
+    except OSError as exc:
+        raise ScenarioError([Problem(file, f"cannot read the file: {exc.strerror}")]) from None
+    try:
+        data = strict_yaml.load(text)
+    except strict_yaml.YamlError as exc:
+        raise ScenarioError([Problem(file, str(exc))]) from None
     if not isinstance(data, dict):
         raise ScenarioError([Problem(file, "a scenario must be a YAML mapping")])
+    problems = [Problem(file, message, key=key, component=_component_of(key.split(".")))
+                for key, message in strict_yaml.walk_problems(data)]
+    if problems:
+        raise ScenarioError(problems)
     try:
         data = apply_overrides(data, overrides or [])
     except ValueError as exc:
-        raise ScenarioError([Problem(file, str(exc))]) from exc
-    problems = _schema_problems(file, data)
+        raise ScenarioError([Problem(file, str(exc))]) from None
+    problems = [Problem(file, f"{message} (from --set)", key=key,
+                        component=_component_of(key.split(".")))
+                for key, message in strict_yaml.walk_problems(data)]
+    problems += _schema_problems(file, data) if not problems else []
     if problems:
         raise ScenarioError(problems)
     return _build(file, path, data)
@@ -232,7 +250,17 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
     if missing or extra:
         problems.append(Problem(file, f"order must list exactly the scenario's components "
                                 f"(missing: {missing}, not in components: {extra})", key="order"))
+    stop = float(data["stop_time"])
+    if not _multiple(stop, base):
+        problems.append(Problem(file, f"stop_time {stop} is not a multiple of step_size {base}",
+                                key="stop_time"))
+    elif stop / base > MAX_STEPS:
+        problems.append(Problem(file, f"{stop / base:.3g} steps of {base} s: at most "
+                                f"{MAX_STEPS:.0e} per run", key="stop_time"))
     noise = data.get("noise", {})
+    if "seed" in noise and type(noise["seed"]) is not int:
+        problems.append(Problem(file, f"seed {noise['seed']!r} is not an integer",
+                                key="noise.seed"))
     logging = data.get("logging", {})
     interval = float(logging.get("interval", base))
     if not _multiple(interval, base):
@@ -251,7 +279,7 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
     if problems:
         raise ScenarioError(problems)
     return Scenario(
-        file=file, name=name, stop_time=float(data["stop_time"]), step_size=base,
+        file=file, name=name, stop_time=stop, step_size=base,
         components=components, order=order, seed=noise.get("seed"),
         theta_file=(path.resolve().parent / noise["theta"]) if "theta" in noise else None,
         connections=dict(data.get("connections", {})),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,7 +10,6 @@ import numpy as np
 import pytest
 
 from kiteguard.analysis.cli import main
-from kiteguard.fmus.common.roles import role_variables
 from kiteguard.orchestrator.master import System, run_scenario
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.theta import samples_needed, theta_from_seed
@@ -99,14 +99,30 @@ def test_fmu_error_status_stops_the_run_and_keeps_the_csv(tmp_path: Path, fmu_di
 
 
 def test_nan_output_names_component_variable_and_time(tmp_path: Path, fmu_dir: Path) -> None:
-    result = run_scenario("default", tmp_path, fmu_dir=fmu_dir,
-                          overrides=["components.wind.parameters.speed_ref=.nan"])
+    """A third-party monitor whose score turns NaN at t = 1 s stops the run there."""
+    from cfmu import build_fmu, require_compiler
+    from test_third_party import MAPPING, MONITOR, MONITOR_CODE, _third_party_scenario
+
+    require_compiler()
+    nan_later = dataclasses.replace(MONITOR, model_identifier="nan_monitor",
+                                    do_step=MONITOR_CODE + "if (inst->time >= 1.0) score = NAN;")
+    path = _third_party_scenario(tmp_path, build_fmu(nan_later, tmp_path / "c"), MAPPING)
+    result = run_scenario(path, tmp_path / "run", fmu_dir=fmu_dir, overrides=["stop_time=2"])
     summary = result.summary
     assert summary["status"] == "error"
-    wind_outputs = [v["name"] for v in role_variables("wind", "output")]
-    assert any(f"component 'wind', variable '{v}'" in summary["error"] for v in wind_outputs)
-    assert "not finite" in summary["error"] and "t = 0 s" in summary["error"]
-    assert (tmp_path / "default.csv").is_file()
+    assert "component 'monitor', variable 'upset_score'" in summary["error"]
+    assert "not finite" in summary["error"] and "t = 1.01 s" in summary["error"]
+    assert len((tmp_path / "run" / "default.csv").read_text().splitlines()) == 1 + 11
+
+
+def test_nan_in_theta_stops_the_run_at_its_sample(fmu_dir: Path) -> None:
+    theta = theta_from_seed(1, 2.0)
+    theta[5, 1] = np.nan
+    summary = System(load_scenario("default", ["stop_time=2"]), fmu_dir).run(theta=theta).summary
+    assert summary["status"] == "error"
+    error = summary["error"]
+    assert "component 'noise', variable 'eta_v', t = 0.5 s: theta sample 5 is nan" in error
+    assert summary["steps"] == 50
 
 
 def test_error_during_initialization_names_the_component(tmp_path: Path, fmu_dir: Path) -> None:
