@@ -32,9 +32,9 @@ import numpy as np
 from kiteguard.fmus.common.roles import role_variables
 
 from . import _stepper
-from .errors import SimulationError
+from .errors import Problem, ScenarioError, SimulationError
 from .interface import Checked, check
-from .observers import TimeSeriesRecorder, standard_observers
+from .observers import CsvFile, TimeSeriesRecorder, standard_observers
 from .plan import FMI_STATUS, KIND_NAMES, PlanBuilder, pointer
 from .registry import builtin_model_class
 from .scenario import NOISE_CHANNELS, NOISE_RATE, Scenario, load_scenario
@@ -92,7 +92,8 @@ class System:
         builder.finish()
         logged = sc.log_signals or self.columns
         self.recorder = TimeSeriesRecorder(list(logged), [self._where[s] for s in logged],
-                                           round(sc.log_interval / sc.step_size))
+                                           round(sc.log_interval / sc.step_size),
+                                           sc.log_interval)
         self.observers = [self.recorder] + (standard_observers() if observers is None
                                             else list(observers))
         for observer in self.observers:
@@ -152,13 +153,16 @@ class System:
 
     # -- running --------------------------------------------------------------------------
     def run(self, theta: np.ndarray | None = None, seed: int | None = None,
-            stop_time: float | None = None, progress: bool = False) -> RunResult:
-        """Run once and return the logged arrays and the summary (nothing is written).
+            stop_time: float | None = None, progress: bool = False,
+            csv: Path | None = None) -> RunResult:
+        """Run once and return the logged arrays and the summary.
 
         The noise is ``theta`` (shape (n, 3), 10 Hz standard-normal samples) if
         given, else drawn from ``seed``, else from the scenario's seed or theta
         file. A failed run returns ``status: error`` and the rows up to the failure;
-        the observers' fields (pumping cycles, ...) then cover those rows.
+        the observers' fields (pumping cycles, ...) then cover those rows. With
+        ``csv`` the rows are streamed into that file as they come (opened first, so
+        a bad path fails before the run, with OSError); else nothing is written.
         """
         sc = self.scenario
         stop = sc.stop_time if stop_time is None else stop_time
@@ -172,7 +176,12 @@ class System:
         plan, outcome = self.builder.plan, self.builder.outcome
         plan.theta, plan.theta_rows = pointer(theta, ctypes.c_double), len(theta)
         self.recorder.start(steps)
+        streams = [CsvFile(Path(csv))] if csv is not None else []
+        for stream in streams:
+            stream.open(self.recorder)
+        self._row_observers = streams + [o for o in self.observers if hasattr(o, "new_rows")]
         outcome.rows_done = outcome.steps_done = 0
+        self._rows_handed = 0
         started = _time.perf_counter()
         bar = _progress(steps, sc.name) if progress else None
         try:
@@ -194,9 +203,16 @@ class System:
         rows = int(outcome.rows_done)
         result = RunResult(np.arange(rows) * sc.log_interval, self.recorder.rows[:rows].copy(),
                            list(self.log_columns), summary)
-        for observer in self.observers:
+        self._rows_seen(rows)
+        for observer in self.observers + streams:
             summary.update(observer.finish(result))
         return result
+
+    def _rows_seen(self, rows: int) -> None:
+        """Hand the rows recorded since the last call to the row observers."""
+        for observer in self._row_observers:
+            observer.new_rows(self.recorder, self._rows_handed, rows)
+        self._rows_handed = rows
 
     def _theta(self, theta: np.ndarray | None, seed: int | None,
                stop: float) -> tuple[np.ndarray, int | None, str]:
@@ -254,6 +270,7 @@ class System:
                 reached = int(self.builder.outcome.steps_done)
                 if bar is not None:
                     bar.update(reached - done)
+                self._rows_seen(int(self.builder.outcome.rows_done))
                 done = reached
                 if code:
                     raise self._failure(code)
@@ -341,9 +358,12 @@ def run_scenario(path: str | Path, out: Path | None = None, seed: int | None = N
     """Load, run and write ``OUT/<name>.csv`` and ``OUT/summary.json``."""
     scenario = load_scenario(path, overrides)
     out = Path(out) if out is not None else scenario.output
-    result = System(scenario, fmu_dir, execution).run(seed=seed, progress=progress)
-    write_csv(result, out / f"{scenario.name}.csv")
-    result.summary["csv"] = str(out / f"{scenario.name}.csv")
-    result.summary["execution"] = execution or scenario.execution
-    (out / "summary.json").write_text(json.dumps(result.summary, indent=1) + "\n")
+    system = System(scenario, fmu_dir, execution)
+    try:
+        result = system.run(seed=seed, progress=progress, csv=out / f"{scenario.name}.csv")
+        result.summary["execution"] = system.execution
+        (out / "summary.json").write_text(json.dumps(result.summary, indent=1) + "\n")
+    except OSError as exc:
+        raise ScenarioError([Problem(scenario.file, f"cannot write the run directory {out}: "
+                                     f"{exc.strerror or exc}", key="logging.output")]) from None
     return result

@@ -10,6 +10,7 @@ the NaN/Inf check are generic; the pumping-cycle metrics
 from __future__ import annotations
 
 import ctypes
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -25,12 +26,21 @@ class Observer(Protocol):
         """Summary fields of a finished (or failed) run."""
 
 
+class RowObserver(Protocol):
+    """An observer that also sees the recorded rows as they come (between kernel calls)."""
+
+    def new_rows(self, recorder: TimeSeriesRecorder, first: int, last: int) -> None:
+        """Rows ``first..last-1`` of ``recorder`` are new."""
+
+
 class TimeSeriesRecorder:
     """Records ``columns`` of the bus every ``every`` base steps, into one preallocated array."""
 
-    def __init__(self, columns: list[str], bus_index: list[int], every: int) -> None:
+    def __init__(self, columns: list[str], bus_index: list[int], every: int,
+                 interval: float) -> None:
         self.columns = columns
         self.every = every
+        self.interval = interval  # s between rows
         self._index = np.asarray(bus_index, dtype=np.int64)
         self.rows = np.zeros((0, len(columns)))
 
@@ -50,6 +60,42 @@ class TimeSeriesRecorder:
 
     def finish(self, result: Any) -> dict[str, Any]:
         return {}
+
+
+class CsvFile:
+    """Streams the recorded rows into a CSV as the run goes, so a failure or kill keeps them.
+
+    The file is opened (and its header written) before the first step; the format is
+    :func:`~.master.write_csv`'s, so a streamed file equals one written at the end.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._file: Any = None
+
+    def attach(self, builder: PlanBuilder) -> None:
+        pass
+
+    def open(self, recorder: TimeSeriesRecorder) -> None:
+        """Create the file with its header; raises OSError before anything runs."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "w")  # noqa: SIM115 (open for the whole run)
+        self._file.write(",".join(["time"] + recorder.columns) + "\n")
+        self._file.flush()
+
+    def new_rows(self, recorder: TimeSeriesRecorder, first: int, last: int) -> None:
+        if self._file is None or last <= first:
+            return
+        table = np.column_stack([np.arange(first, last) * recorder.interval,
+                                 recorder.rows[first:last]])
+        np.savetxt(self._file, table, delimiter=",", fmt="%.17g")
+        self._file.flush()
+
+    def finish(self, result: Any) -> dict[str, Any]:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        return {"csv": str(self.path)}
 
 
 class FiniteCheck:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from kiteguard.analysis.cli import main
-from kiteguard.orchestrator.master import System, run_scenario
+from kiteguard.orchestrator.master import System, run_scenario, write_csv
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.theta import samples_needed, theta_from_seed
 
@@ -37,6 +37,8 @@ def test_csv_header_and_summary(tmp_path: Path, fmu_dir: Path) -> None:
     assert summary["status"] == "ok" and summary["steps"] == 200 and summary["seed"] == 3
     assert np.allclose(np.loadtxt(tmp_path / "default.csv", delimiter=",", skiprows=1)[:, 1:],
                        result.data, rtol=0, atol=0)
+    write_csv(result, tmp_path / "at_the_end.csv")  # streamed rows = one write at the end
+    assert (tmp_path / "at_the_end.csv").read_bytes() == (tmp_path / "default.csv").read_bytes()
 
 
 def test_noise_channels_carry_theta_at_10_hz(fmu_dir: Path) -> None:
