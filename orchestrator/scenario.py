@@ -218,7 +218,11 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
 
 
 def _multiple(value: float, base: float) -> bool:
-    k = round(value / base)
+    """``value`` is a whole number (>= 1, at most MAX_STEPS) of ``base``."""
+    ratio = value / base
+    if not 0.5 <= ratio <= MAX_STEPS:
+        return False
+    k = round(ratio)
     return k >= 1 and abs(k * base - value) <= 1e-9 * max(value, 1.0)
 
 

@@ -55,8 +55,13 @@ def load(text: str) -> Any:
         return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
     except YamlError:
         raise
+    except yaml.MarkedYAMLError as exc:
+        where = exc.problem_mark or exc.context_mark
+        at = f" (line {where.line + 1}, column {where.column + 1})" if where else ""
+        raise YamlError(f"not valid YAML: {exc.context or ''} {exc.problem or ''}".rstrip()
+                        + at) from None
     except (yaml.YAMLError, RecursionError) as exc:
-        raise YamlError(f"not valid YAML: {exc}") from None
+        raise YamlError(f"not valid YAML: {' '.join(str(exc).split())}") from None
 
 
 def _depth(node: yaml.Node | None) -> int:
