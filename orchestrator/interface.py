@@ -115,7 +115,7 @@ def model_description(role: str) -> Any:
                                  unit=v.get("unit"), declaredType=None)
                  for v in role_variables(role)]
     variables += [SimpleNamespace(name=p.name, causality="parameter", type=p.type, unit=p.unit,
-                                  declaredType=None)
+                                  declaredType=None, min=p.minimum, max=p.maximum)
                   for p in builtin_model_class(role).PARAMETERS]
     return SimpleNamespace(fmiVersion="2.0", coSimulation=True, modelVariables=variables)
 
@@ -221,7 +221,40 @@ def check_fmu(scenario: Scenario, role: str, path: Path | None) -> tuple[Any, li
             problems.append(Problem(file, f"value {value} is outside the range of an FMI "
                                     f"Integer ({INT_MIN}..{INT_MAX})", key=pkey,
                                     component=role, variable=pname))
+        elif fv.type in ("Real", "Integer"):
+            problems += _bound_problems(file, role, pname, value, fv)
+        if comp.builtin and fv is not None:
+            problems += _file_problems(scenario, role, pname, value)
     return md, problems
+
+
+def _bound_problems(file: str, role: str, name: str, value: float, fv: Any) -> list[Problem]:
+    """``value`` outside the variable's declared ``min``/``max`` (inclusive)."""
+    low, high = getattr(fv, "min", None), getattr(fv, "max", None)
+    key = f"components.{role}.parameters.{name}"
+    if low is not None and value < float(low):
+        return [Problem(file, f"value {value} is below the minimum {float(low):g}", key=key,
+                        component=role, variable=name)]
+    if high is not None and value > float(high):
+        return [Problem(file, f"value {value} is above the maximum {float(high):g}", key=key,
+                        component=role, variable=name)]
+    return []
+
+
+def _file_problems(scenario: Scenario, role: str, name: str, value: Any) -> list[Problem]:
+    """A built-in's file parameter (``is_file``) must name an existing file when set."""
+    spec = next((p for p in builtin_model_class(role).PARAMETERS if p.name == name), None)
+    if spec is None or not spec.is_file or not value:
+        return []
+    path = Path(value)
+    if not path.is_absolute():
+        return [Problem(scenario.file, f"'{value}' must be an absolute path (the component "
+                        "runs in its own folder)", key=f"components.{role}.parameters.{name}",
+                        component=role, variable=name)]
+    if path.is_file():
+        return []
+    return [Problem(scenario.file, f"no such file: {value}", key=f"components.{role}."
+                    f"parameters.{name}", component=role, variable=name)]
 
 
 def check_logging(scenario: Scenario) -> list[Problem]:

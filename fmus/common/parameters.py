@@ -10,7 +10,9 @@ class Parameter:
     """A tunable constant of a model, exposed as an FMI parameter.
 
     ``type`` is the FMI type (``Real``, ``Integer``, ``Boolean`` or ``String``);
-    ``unit`` applies to ``Real`` parameters only.
+    ``unit`` applies to ``Real`` parameters only. ``minimum`` and ``maximum`` bound
+    the value (inclusive; the FMU declares them as the variable's ``min``/``max``);
+    ``is_file``: a non-empty String must name an existing file.
     """
 
     name: str
@@ -18,6 +20,9 @@ class Parameter:
     unit: str
     description: str
     type: str = "Real"
+    minimum: float | None = None
+    maximum: float | None = None
+    is_file: bool = False
 
 
 def defaults(parameters: tuple[Parameter, ...]) -> dict[str, float | int | bool | str]:

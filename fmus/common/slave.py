@@ -155,8 +155,15 @@ class RoleSlave(Fmi2Slave):
         children = list(root)
         cosim = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
         root.insert(cosim + 1, unit_defs)
+        bounds = {p.name: p for p in self.model_class.PARAMETERS}
         for sv in root.iter("ScalarVariable"):
             real = sv.find("Real")
             if real is not None:
                 real.set("unit", self._units[sv.get("name")])
+            parameter = bounds.get(sv.get("name"))
+            typed = real if real is not None else sv.find("Integer")
+            if parameter is not None and typed is not None:
+                for key, bound in (("min", parameter.minimum), ("max", parameter.maximum)):
+                    if bound is not None:
+                        typed.set(key, f"{bound:.16g}" if real is not None else str(int(bound)))
         return root
