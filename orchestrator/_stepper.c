@@ -21,7 +21,7 @@
 
 /* The status table, exported to Python as module constants. */
 enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_NOT_FINITE = 4,
-       FAIL_EXCEPTION = 5 };
+       FAIL_EXCEPTION = 5, STOPPED = 6 };
 enum { KIND_REAL = 0, KIND_INTEGER = 1, KIND_BOOLEAN = 2 };
 enum { SLAVE_FMU = 0, SLAVE_IN_PROCESS = 1 };
 enum { FMI_WARNING = 1, FMI_DISCARD = 2 };
@@ -78,6 +78,9 @@ typedef struct {
     const int64_t *log_index;
     int64_t log_columns, log_every, log_rows;
     int64_t check_finite;
+    /* stop condition, tested at every recorded row: bus[stop_index] > stop_above */
+    int64_t stop_index;          /* -1: none */
+    double stop_above;
 } Plan;
 
 /* What a call returns: how far it got and, on a failure, where. */
@@ -262,8 +265,13 @@ static PyObject *run(PyObject *self, PyObject *args)
             fail(out, FAIL_NOT_FINITE, -1, 0, -1);
             return PyLong_FromLongLong(out->code);
         }
-        if ((i + 1) % plan->log_every == 0)
+        if ((i + 1) % plan->log_every == 0) {
             record(plan, out);
+            if (plan->stop_index >= 0 && plan->bus[plan->stop_index] > plan->stop_above) {
+                out->code = STOPPED;
+                return PyLong_FromLongLong(out->code);
+            }
+        }
     }
     return PyLong_FromLongLong(out->code);
 }
@@ -310,6 +318,7 @@ PyMODINIT_FUNC PyInit__stepper(void)
     const struct { const char *name; long value; } constants[] = {
         {"OK", OK}, {"FAIL_SET", FAIL_SET}, {"FAIL_STEP", FAIL_STEP}, {"FAIL_GET", FAIL_GET},
         {"FAIL_NOT_FINITE", FAIL_NOT_FINITE}, {"FAIL_EXCEPTION", FAIL_EXCEPTION},
+        {"STOPPED", STOPPED},
         {"KIND_REAL", KIND_REAL}, {"KIND_INTEGER", KIND_INTEGER},
         {"KIND_BOOLEAN", KIND_BOOLEAN}, {"SLAVE_FMU", SLAVE_FMU},
         {"SLAVE_IN_PROCESS", SLAVE_IN_PROCESS},

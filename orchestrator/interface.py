@@ -258,8 +258,16 @@ def _file_problems(scenario: Scenario, role: str, name: str, value: Any) -> list
 
 
 def check_logging(scenario: Scenario) -> list[Problem]:
-    """Every logged signal must be an output of a present role or a noise channel."""
+    """Every logged signal (and the stop signal) must be an output of a present role or noise."""
     problems = []
+    if scenario.stop_when is not None:
+        signal = scenario.stop_when[0]
+        role, var = signal.split(".", 1)
+        if not (role in scenario.components and (_role_var(role, var) or {}).get("causality")
+                == "output"):
+            problems.append(Problem(scenario.file, f"'{signal}' is not an output of a component "
+                                    "of this scenario", key="stop_when.signal", component=role,
+                                    variable=var))
     for signal in scenario.log_signals or []:
         role, var = signal.split(".", 1)
         ok = var in NOISE_CHANNELS if role == "noise" else (

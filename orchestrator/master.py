@@ -90,6 +90,9 @@ class System:
             slave.lay_out(builder, inputs[slave.role], outputs,
                           round(slave.component.step_size / sc.step_size))
         builder.finish()
+        if sc.stop_when is not None:
+            builder.plan.stop_index = self._where[sc.stop_when[0]]
+            builder.plan.stop_above = sc.stop_when[1]
         logged = sc.log_signals or self.columns
         self.recorder = TimeSeriesRecorder(list(logged), [self._where[s] for s in logged],
                                            round(sc.log_interval / sc.step_size),
@@ -187,13 +190,16 @@ class System:
         try:
             self._initialize(theta, stop)
             self.builder.record()
-            self._loop(self._finite_noise_steps(theta, steps), bar)
-            if outcome.steps_done < steps:
+            finite = self._finite_noise_steps(theta, steps)
+            done = self._loop(finite, bar)
+            stopped = done < finite
+            if not stopped and done < steps:
                 raise self._bad_noise(theta)
         except SimulationError as exc:
             summary["status"], summary["error"] = "error", str(exc)
         else:
-            summary["steps"] = steps
+            summary["steps"] = done
+            summary["end_reason"] = "stop_when" if stopped else "stop_time"
         finally:
             if bar is not None:
                 bar.close()
@@ -260,7 +266,8 @@ class System:
                                   f"{call} returned {FMI_STATUS.get(outcome.status)}"
                                   f"{slave.last_message()}")
 
-    def _loop(self, steps: int, bar: Any) -> None:
+    def _loop(self, steps: int, bar: Any) -> int:
+        """Step to ``steps`` (or the stop condition); return the base steps done."""
         events = sorted({e for e in self._override_events() if 0 < e < steps} | {steps})
         done = 0
         for event in events:
@@ -272,9 +279,12 @@ class System:
                     bar.update(reached - done)
                 self._rows_seen(int(self.builder.outcome.rows_done))
                 done = reached
+                if code == _stepper.STOPPED:
+                    return done
                 if code:
                     raise self._failure(code)
             self._apply_overrides(done)
+        return done
 
     def _finite_noise_steps(self, theta: np.ndarray, steps: int) -> int:
         """Base steps before the first step that would take a non-finite theta sample."""

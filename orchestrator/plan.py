@@ -46,7 +46,8 @@ class Plan(Structure):
                 ("theta_columns", c_int64), ("noise_index", c_int64),
                 ("noise_rate", c_double), ("log", POINTER(c_double)),
                 ("log_index", POINTER(c_int64)), ("log_columns", c_int64),
-                ("log_every", c_int64), ("log_rows", c_int64), ("check_finite", c_int64)]
+                ("log_every", c_int64), ("log_rows", c_int64), ("check_finite", c_int64),
+                ("stop_index", c_int64), ("stop_above", c_double)]
 
 
 class Outcome(Structure):
@@ -69,7 +70,7 @@ class PlanBuilder:
 
     def __init__(self, bus: np.ndarray, h: float) -> None:
         self.bus = bus
-        self.plan = Plan(bus=pointer(bus, c_double), bus_size=len(bus), h=h)
+        self.plan = Plan(bus=pointer(bus, c_double), bus_size=len(bus), h=h, stop_index=-1)
         self.outcome = Outcome()
         self._keep: list[object] = []  # arrays and structures the plan points into
         self._slaves: list[Slave] = []

@@ -103,6 +103,7 @@ class Scenario:
     raw: dict[str, Any]
     execution: str = "fmu"  # how built-in components run: "fmu" or "in_process"
     overrides: list[Override] = field(default_factory=list)
+    stop_when: tuple[str, float] | None = None  # (signal, value): end once it is above
 
     @property
     def base_dir(self) -> Path:
@@ -290,4 +291,6 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
         log_signals=None if signals == "all" else list(signals), log_interval=interval,
         output=Path(logging.get("output", Path("results") / name)), raw=data,
         execution=data.get("execution", "fmu"), overrides=overrides,
+        stop_when=(data["stop_when"]["signal"], float(data["stop_when"]["above"]))
+        if "stop_when" in data else None,
     )

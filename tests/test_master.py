@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from kiteguard.analysis.cli import main
+from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.master import System, run_scenario, write_csv
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.theta import samples_needed, theta_from_seed
@@ -156,3 +157,22 @@ def test_an_fmu_runs_normally_after_its_initialization_failed(fmu_dir: Path) -> 
     again = System(load_scenario("default", ["stop_time=1.0"]), fmu_dir).run(seed=5)
     gc.collect()
     assert again.summary["status"] == "ok" and np.array_equal(again.data, clean.data)
+
+
+def test_stop_when_ends_the_run_at_the_first_row_above(fmu_dir: Path) -> None:
+    """One pumping cycle exactly: the run ends at the row where cycle_count becomes 1."""
+    stop = ["stop_time=300", "stop_when={signal: controller.cycle_count, above: 0.5}"]
+    result = System(load_scenario("nominal", stop), fmu_dir).run(seed=1)
+    count = result.signal("controller.cycle_count")
+    assert result.summary["status"] == "ok" and result.summary["end_reason"] == "stop_when"
+    assert count[-1] == 1 and not count[:-1].any()
+    assert result.summary["steps"] == round(result.time[-1] / 0.01) < 30000
+    assert result.summary["cycles_completed"] == 1
+    capped = System(load_scenario("nominal", ["stop_time=20", stop[1]]), fmu_dir).run(seed=1)
+    assert capped.summary["end_reason"] == "stop_time" and capped.summary["steps"] == 2000
+
+
+def test_stop_signal_must_be_an_output(fmu_dir: Path) -> None:
+    with pytest.raises(ScenarioError, match="stop_when.signal"):
+        System(load_scenario("nominal", ["stop_when={signal: controller.upset_flag, above: 0}"]),
+               fmu_dir)
