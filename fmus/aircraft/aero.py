@@ -1,4 +1,4 @@
-"""AP2 body-axis aerodynamic coefficients (Malz et al. 2019 / Licitra fit, via awebox).
+"""AP2 body-axis aerodynamic coefficients: the fit of ``vehicle.AERO_COEFFICIENTS`` evaluated.
 
 Standard body axes B (x forward, y right, z down); angles in rad; rates are
 non-dimensional, p^ = p b / (2 Va), q^ = q c / (2 Va), r^ = r b / (2 Va).
@@ -34,21 +34,40 @@ where the choice is made:
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 from numba import njit
 
-SPAN = 5.5  # m, reference span b
-AREA = 3.0  # m2, reference area S
-CHORD = AREA / SPAN  # m, reference chord c
-ALPHA_MIN = math.radians(-6.0)  # rad, validity of the fit
-ALPHA_MAX = math.radians(9.0)  # rad
+from ..common.vehicle import AERO_COEFFICIENTS, AERO_INPUTS, ALPHA_MAX, ALPHA_MIN, AREA, CHORD, SPAN
+
+__all__ = ["AREA", "CHORD", "SPAN", "coefficients"]  # the controller imports the geometry here
+
+
+def _table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The coefficient table as dense arrays: constants (6,), static alpha entries (6, 2) and
+    multipliers (6, inputs, 3), zero where an input does not enter."""
+    n = len(AERO_COEFFICIENTS)
+    constant, static = np.zeros(n), np.zeros((n, 2))
+    multipliers = np.zeros((n, len(AERO_INPUTS), 3))
+    for i, (c0, alpha, terms) in enumerate(AERO_COEFFICIENTS.values()):
+        constant[i], static[i] = c0, alpha
+        for name, d in terms.items():
+            multipliers[i, AERO_INPUTS.index(name), :len(d)] = d
+    return constant, static, multipliers
+
+
+_CONSTANT, _STATIC, _MULTIPLIERS = _table()
 
 
 @njit(cache=True)
-def _static(a1: float, a2: float, alpha: float, alpha_c: float) -> float:
-    """a1 alpha + a2 alpha^2 inside the range, its edge tangent outside (alpha_c = clamped)."""
-    return a1 * alpha + a2 * (2.0 * alpha_c * alpha - alpha_c * alpha_c)
+def _coefficient(i: int, alpha: float, a: float, inputs: tuple[float, ...]) -> float:
+    """Coefficient ``i`` of the table at alpha (``a``: alpha clamped to the fit's range)."""
+    a2 = a * a
+    # the static alpha^2 entry continued by its edge tangent: alpha^2 -> 2 a alpha - a^2
+    c = _CONSTANT[i] + (_STATIC[i, 0] * alpha + _STATIC[i, 1] * (2.0 * a * alpha - a2))
+    for k in range(len(inputs)):
+        d = _MULTIPLIERS[i, k]
+        c += (d[0] + d[1] * a + d[2] * a2) * inputs[k]
+    return c
 
 
 @njit(cache=True)
@@ -57,29 +76,7 @@ def coefficients(alpha: float, beta: float, p_hat: float, q_hat: float, r_hat: f
                  ) -> tuple[float, float, float, float, float, float]:
     """Body-axis force and moment coefficients (CX, CY, CZ, Cl, Cm, Cn)."""
     a = min(max(alpha, ALPHA_MIN), ALPHA_MAX)
-    a2 = a * a
-    cx = (-0.0293 + _static(0.4784, 2.5549, alpha, a)
-          + (-0.6029 + 4.4124 * a) * q_hat
-          + (-0.0106 + 0.1115 * a) * de)
-    cy = ((-0.1855 - 0.0299 * a + 0.0936 * a2) * beta
-          + (-0.1022 - 0.0140 * a + 0.0496 * a2) * p_hat
-          + (0.1694 + 0.1368 * a) * r_hat
-          + (-0.0514 - 0.0024 * a + 0.0579 * a2) * da
-          + (0.10325 + 0.0268 * a - 0.1036 * a2) * dr)
-    cz = (-0.5526 + _static(-5.0676, 5.7736, alpha, a)
-          + (-7.5560 + 0.1251 * a + 6.1486 * a2) * q_hat
-          + (-0.315 - 0.0013 * a + 0.2923 * a2) * de)
-    cl = ((-0.0630 - 0.0003 * a + 0.0312 * a2) * beta
-          + (-0.5632 - 0.0247 * a + 0.2813 * a2) * p_hat
-          + (0.1811 + 0.6448 * a) * r_hat
-          + (-0.2489 - 0.0087 * a + 0.2383 * a2) * da
-          + (0.00436 - 0.0013 * a) * dr)
-    cm = (-0.0307 - 0.6027 * alpha
-          + (-11.3022 - 0.0026 * a + 5.2885 * a2) * q_hat
-          + (-1.0427 - 0.0061 * a + 0.9974 * a2) * de)
-    cn = ((0.0577 - 0.0849 * a) * beta
-          + (-0.0565 - 0.9137 * a) * p_hat
-          + (-0.0553 + 0.0290 * a + 0.0257 * a2) * r_hat
-          + (0.01903 - 0.1147 * a) * da
-          + (-0.0404 - 0.0117 * a + 0.04089 * a2) * dr)
-    return cx, cy, cz, cl, cm, cn
+    inputs = (beta, p_hat, q_hat, r_hat, da, de, dr)
+    return (_coefficient(0, alpha, a, inputs), _coefficient(1, alpha, a, inputs),
+            _coefficient(2, alpha, a, inputs), _coefficient(3, alpha, a, inputs),
+            _coefficient(4, alpha, a, inputs), _coefficient(5, alpha, a, inputs))
