@@ -9,8 +9,10 @@ import pytest
 from scipy.optimize import fsolve
 from scipy.spatial.transform import Rotation
 
-from kiteguard.fmus.aircraft.aero import AREA, coefficients
-from kiteguard.fmus.aircraft.model import JX, JXZ, JY, JZ, MASS, RigidBodyAircraft
+from kiteguard.fmus.aircraft import model as aircraft_model
+from kiteguard.fmus.aircraft.aero import coefficients
+from kiteguard.fmus.aircraft.model import RigidBodyAircraft
+from kiteguard.fmus.common.vehicle import AREA, JX, JXZ, JY, JZ, MASS
 
 G = 9.81  # m/s2
 RHO = 1.225  # kg/m3
@@ -235,3 +237,23 @@ def test_ground_impact_raises() -> None:
     model = make(position0_O_z=-1.0, velocity0_O_z=5.0)
     with pytest.raises(RuntimeError, match="crashed: altitude"):
         run(model, 1.0)
+
+
+
+def xyz(name: str) -> tuple[str, str, str]:
+    return tuple(f"{name}_{axis}" for axis in "xyz")
+
+
+def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
+    inputs = {"IN_COMMANDS": ("delta_a_cmd", "delta_e_cmd", "delta_r_cmd"),
+              "IN_THROTTLE": ("throttle_cmd",), "IN_TETHER_FORCE": xyz("tether_force_O"),
+              "IN_WIND": xyz("wind_O")}
+    outputs = {"OUT_POSITION": xyz("position_O"), "OUT_VELOCITY": xyz("velocity_O"),
+               "OUT_ACCEL": xyz("accel_O"), "OUT_QUAT": ("quat_w", "quat_x", "quat_y", "quat_z"),
+               "OUT_EULER": ("roll", "pitch", "yaw"), "OUT_OMEGA": xyz("omega_B"),
+               "OUT_AIR_DATA": ("airspeed", "alpha", "beta"), "OUT_A_Z_TAU": ("a_z_tau",),
+               "OUT_DEFLECTIONS": ("delta_a", "delta_e", "delta_r")}
+    for layout, names in ((inputs, RigidBodyAircraft.INPUTS), (outputs, RigidBodyAircraft.OUTPUTS)):
+        for constant, block in layout.items():
+            start = getattr(aircraft_model, constant)
+            assert names[start:start + len(block)] == block

@@ -30,11 +30,13 @@ at zero deflection; the outputs delta_a/e/r are the actual deflections.
 
 Integration: classic RK4 with ``substeps`` per communication step, inputs
 held; the actuators are sampled at the RK4 stage times; the quaternion is
-normalised after every sub-step. The derivative and the integration loop are
-compiled with numba (cached on disk) into preallocated arrays: a step costs
-about a microsecond and allocates nothing. ``rho = 0`` switches off aerodynamics and
+normalised after every sub-step. ``rho = 0`` switches off aerodynamics and
 propeller (both scale with the air density) and ``gravity = 0`` the weight:
 a torque-free rigid body, used to check the integrator.
+
+A step is one call of a numba kernel (cached on disk) that reads the role
+inputs, advances the state and writes the role outputs, all in preallocated
+arrays: it allocates nothing and leaves no work to Python.
 """
 
 from __future__ import annotations
@@ -45,22 +47,39 @@ import numpy as np
 from numba import njit
 
 from ..common.parameters import Parameter, defaults
-from .aero import AREA, CHORD, SPAN, coefficients
+from ..common.ports import Ports
+from ..common.vehicle import (
+    ACTUATOR_BANDWIDTH,
+    ACTUATOR_RATE,
+    AREA,
+    CHORD,
+    DEFLECTION_LIMITS,
+    JX,
+    JXZ,
+    JY,
+    JZ,
+    MASS,
+    PROP_AREA,
+    PROP_C,
+    PROP_K,
+    SPAN,
+)
+from .aero import coefficients
 
-MASS = 36.8  # kg (AP2, awebox)
-# Inertia tensor in B (awebox): [[JX, 0, JXZ], [0, JY, 0], [JXZ, 0, JZ]] kg m2. The
-# off-diagonal entry of the tensor is +0.47 (Jxz = -0.47 in the J = [.., -Jxz; ..] notation).
-JX, JY, JZ, JXZ = 25.0, 32.0, 56.0, 0.47
+LIMITS = DEFLECTION_LIMITS  # the controller imports this name from here
 DET_XZ = JX * JZ - JXZ * JXZ
-ACTUATOR_BANDWIDTH = 35.0  # rad/s
-ACTUATOR_RATE = math.radians(115.0)  # rad/s
-LIMITS = (math.radians(20.0), math.radians(20.0), math.radians(30.0))  # aileron, elevator, rudder
-PROP_AREA, PROP_C, PROP_K = 0.2027, 1.0, 40.0  # m2, 1, m/s (see module docstring)
 MIN_AIRSPEED = 1e-6  # m/s, below it alpha, beta and the aerodynamic forces are zero
-STATE_SIZE = 13  # position_O (3), velocity_O (3), quaternion B -> O (w, x, y, z), omega_B (3)
-# Inputs held over a step: wind_O (3), tether force + weight in O (3), rho S / 2,
-# rho S_p C_p / 2, (k_motor throttle)^2.
-HELD_SIZE = 9
+BODY_SIZE = 13  # position_O (3), velocity_O (3), quaternion B -> O (w, x, y, z), omega_B (3)
+STATE_SIZE = BODY_SIZE + 3  # and the surface deflections (aileron, elevator, rudder)
+# Rows of the work array: the four RK4 stage derivatives, a stage state, the inputs held
+# over a step (wind_O (3), tether force + weight in O (3), rho S / 2, rho S_p C_p / 2,
+# (k_motor throttle)^2) and the surfaces' row: commands within the limits (0:3),
+# mid-step deflections (3:6).
+K1, K2, K3, K4, STAGE, HELD, SURFACES = range(7)
+# Positions in the role arrays (contract order, tests/test_aircraft.py checks them).
+IN_COMMANDS, IN_THROTTLE, IN_TETHER_FORCE, IN_WIND = 0, 3, 4, 7
+OUT_POSITION, OUT_VELOCITY, OUT_ACCEL, OUT_QUAT, OUT_EULER, OUT_OMEGA = 0, 3, 6, 9, 13, 16
+OUT_AIR_DATA, OUT_A_Z_TAU, OUT_DEFLECTIONS = 19, 22, 23
 
 
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
@@ -80,9 +99,10 @@ def rotation(w: float, x: float, y: float, z: float) -> tuple[float, ...]:
             2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
 
 
-class RigidBodyAircraft:
+class RigidBodyAircraft(Ports):
     """AP2 6-DoF aircraft filling the ``aircraft`` role."""
 
+    ROLE = "aircraft"
     PARAMETERS = (
         Parameter("position0_O_x", 0.0, "m", "initial position, north"),
         Parameter("position0_O_y", 0.0, "m", "initial position, east"),
@@ -104,71 +124,87 @@ class RigidBodyAircraft:
     )
 
     def __init__(self) -> None:
+        super().__init__()
         for name, value in defaults(self.PARAMETERS).items():
             setattr(self, name, value)
-        self.delta_a_cmd = self.delta_e_cmd = self.delta_r_cmd = self.throttle_cmd = 0.0
-        self.tether_force_O_x = self.tether_force_O_y = self.tether_force_O_z = 0.0
-        self.wind_O_x = self.wind_O_y = self.wind_O_z = 0.0
         self._state = np.zeros(STATE_SIZE)
-        self._surf = np.zeros(3)
-        self._held = np.zeros(HELD_SIZE)
-        self._commands = np.zeros(3)
-        # four RK4 stage derivatives, a stage state, the mid-step deflections
-        self._scratch = np.zeros((6, STATE_SIZE))
+        self._work = np.zeros((7, BODY_SIZE))
         self.initialize()
 
     def initialize(self) -> None:
         """Set the state from the parameters and the outputs from the initial inputs."""
-        self._state[:] = (
+        self._state[:BODY_SIZE] = (
             self.position0_O_x, self.position0_O_y, self.position0_O_z,
             self.velocity0_O_x, self.velocity0_O_y, self.velocity0_O_z,
             *euler_to_quat(self.roll0, self.pitch0, self.yaw0),
             self.omega0_B_x, self.omega0_B_y, self.omega0_B_z)
-        self._surf[:] = 0.0
-        self._hold_inputs()
-        self._set_outputs()
+        self._state[BODY_SIZE:] = 0.0
+        self._settings = (max(int(self.substeps), 1), float(self.rho), float(self.gravity))
+        _, rho, gravity = self._settings
+        _start(self.inputs, self.outputs, self._state, self._work, rho, gravity)
 
     def step(self, t: float, h: float) -> None:
         """Advance from t to t + h with the inputs held."""
-        n = max(int(self.substeps), 1)
-        self._hold_inputs()
-        commands = self._commands
-        for i, cmd in enumerate((self.delta_a_cmd, self.delta_e_cmd, self.delta_r_cmd)):
-            commands[i] = min(max(cmd, -LIMITS[i]), LIMITS[i])
-        advance(self._state, self._surf, commands, self._held, h / n, n, self._scratch)
-        self._set_outputs()
-        if self._state[2] > 0.0:
+        if _step(self.inputs, self.outputs, self._state, self._work, h, *self._settings):
             raise RuntimeError(f"crashed: altitude {-self._state[2]:.2f} m is below the ground")
 
-    def _hold_inputs(self) -> None:
-        """Collect the inputs held over a step (wind_O, tether force plus weight in O, ...)."""
-        throttle = min(max(self.throttle_cmd, 0.0), 1.0)
-        self._held[:] = (
-            self.wind_O_x, self.wind_O_y, self.wind_O_z,
-            self.tether_force_O_x, self.tether_force_O_y,
-            self.tether_force_O_z + MASS * self.gravity,
-            0.5 * self.rho * AREA, 0.5 * self.rho * PROP_AREA * PROP_C,
-            (PROP_K * throttle) ** 2)
 
-    def _set_outputs(self) -> None:
-        """Role outputs of the current state (accel_O from the held inputs)."""
-        s, d = self._state, self._scratch[0]
-        self.airspeed, self.alpha, self.beta = derivative(s, self._surf, self._held, d)
-        self.position_O_x, self.position_O_y, self.position_O_z = s[0:3].tolist()
-        self.velocity_O_x, self.velocity_O_y, self.velocity_O_z = s[3:6].tolist()
-        self.accel_O_x, self.accel_O_y, self.accel_O_z = d[3:6].tolist()
-        self.quat_w, self.quat_x, self.quat_y, self.quat_z = s[6:10].tolist()
-        self.omega_B_x, self.omega_B_y, self.omega_B_z = s[10:13].tolist()
-        self.delta_a, self.delta_e, self.delta_r = self._surf.tolist()
-        r00, _, _, r10, _, _, r20, r21, r22 = rotation(self.quat_w, self.quat_x, self.quat_y,
-                                                      self.quat_z)
-        self.roll = math.atan2(r21, r22)
-        self.pitch = math.asin(min(max(-r20, -1.0), 1.0))
-        self.yaw = math.atan2(r10, r00)
-        x, y, z = self.position_O_x, self.position_O_y, self.position_O_z
-        dist = math.sqrt(x * x + y * y + z * z)
-        self.a_z_tau = -(self.accel_O_x * x + self.accel_O_y * y + self.accel_O_z * z) / dist \
-            if dist > 0.0 else 0.0
+@njit(cache=True)
+def _start(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, work: np.ndarray,
+           rho: float, gravity: float) -> None:
+    """Outputs of the current state for the current inputs."""
+    _hold(inputs, rho, gravity, work)
+    _publish(state, work, outputs)
+
+
+@njit(cache=True)
+def _step(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, work: np.ndarray,
+          h: float, substeps: int, rho: float, gravity: float) -> bool:
+    """One communication step h in ``substeps`` RK4 sub-steps; True if below the ground."""
+    _hold(inputs, rho, gravity, work)
+    advance(state, work, h / substeps, substeps)
+    _publish(state, work, outputs)
+    return state[2] > 0.0
+
+
+@njit(cache=True)
+def _hold(inputs: np.ndarray, rho: float, gravity: float, work: np.ndarray) -> None:
+    """Collect the inputs held over a step into the work array (see ``HELD``, ``SURFACES``)."""
+    held, commands = work[HELD], work[SURFACES, :3]
+    for i in range(3):
+        held[i] = inputs[IN_WIND + i]
+        held[3 + i] = inputs[IN_TETHER_FORCE + i]
+        commands[i] = min(max(inputs[IN_COMMANDS + i], -LIMITS[i]), LIMITS[i])
+    held[5] += MASS * gravity
+    held[6] = 0.5 * rho * AREA
+    held[7] = 0.5 * rho * PROP_AREA * PROP_C
+    outflow = PROP_K * min(max(inputs[IN_THROTTLE], 0.0), 1.0)
+    held[8] = outflow * outflow
+
+
+@njit(cache=True)
+def _publish(state: np.ndarray, work: np.ndarray, outputs: np.ndarray) -> None:
+    """Role outputs of the current state (accel_O from the held inputs)."""
+    d = work[K1]
+    airspeed, alpha, beta = derivative(state, state[BODY_SIZE:], work[HELD], d)
+    for i in range(3):
+        outputs[OUT_POSITION + i] = state[i]
+        outputs[OUT_VELOCITY + i] = state[3 + i]
+        outputs[OUT_ACCEL + i] = d[3 + i]
+        outputs[OUT_OMEGA + i] = state[10 + i]
+        outputs[OUT_DEFLECTIONS + i] = state[BODY_SIZE + i]
+    for i in range(4):
+        outputs[OUT_QUAT + i] = state[6 + i]
+    r00, _, _, r10, _, _, r20, r21, r22 = rotation(state[6], state[7], state[8], state[9])
+    outputs[OUT_EULER] = math.atan2(r21, r22)
+    outputs[OUT_EULER + 1] = math.asin(min(max(-r20, -1.0), 1.0))
+    outputs[OUT_EULER + 2] = math.atan2(r10, r00)
+    outputs[OUT_AIR_DATA] = airspeed
+    outputs[OUT_AIR_DATA + 1] = alpha
+    outputs[OUT_AIR_DATA + 2] = beta
+    x, y, z = state[0], state[1], state[2]
+    dist = math.sqrt(x * x + y * y + z * z)
+    outputs[OUT_A_Z_TAU] = -(d[3] * x + d[4] * y + d[5] * z) / dist if dist > 0.0 else 0.0
 
 
 @njit(cache=True)
@@ -219,28 +255,27 @@ def derivative(s: np.ndarray, surf: np.ndarray, held: np.ndarray,
 
 
 @njit(cache=True)
-def advance(s: np.ndarray, surf: np.ndarray, commands: np.ndarray, held: np.ndarray,
-            dt: float, n: int, scratch: np.ndarray) -> None:
-    """``n`` RK4 sub-steps of ``dt`` of state ``s`` and deflections ``surf``, in place."""
+def advance(s: np.ndarray, work: np.ndarray, dt: float, n: int) -> None:
+    """``n`` RK4 sub-steps of ``dt`` of state ``s`` (body and deflections), in place."""
     half = 0.5 * dt
     gain = 1.0 - math.exp(-ACTUATOR_BANDWIDTH * half)
     max_change = ACTUATOR_RATE * half
-    k1, k2, k3, k4, stage = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
-    surf_mid = scratch[5, :3]
+    k1, k2, k3, k4, stage, held = work[K1], work[K2], work[K3], work[K4], work[STAGE], work[HELD]
+    surf, commands, surf_mid = s[BODY_SIZE:], work[SURFACES, :3], work[SURFACES, 3:6]
     for _ in range(n):
         _actuate(surf, commands, gain, max_change, surf_mid)
         derivative(s, surf, held, k1)
-        for i in range(STATE_SIZE):
+        for i in range(BODY_SIZE):
             stage[i] = s[i] + half * k1[i]
         derivative(stage, surf_mid, held, k2)
-        for i in range(STATE_SIZE):
+        for i in range(BODY_SIZE):
             stage[i] = s[i] + half * k2[i]
         derivative(stage, surf_mid, held, k3)
-        for i in range(STATE_SIZE):
+        for i in range(BODY_SIZE):
             stage[i] = s[i] + dt * k3[i]
         _actuate(surf_mid, commands, gain, max_change, surf)
         derivative(stage, surf, held, k4)
-        for i in range(STATE_SIZE):
+        for i in range(BODY_SIZE):
             s[i] += dt / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
         norm = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
         for i in range(6, 10):
