@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from kiteguard.fmus.wind import model as wind_model
 from kiteguard.fmus.wind.model import (
     FT,
     INTENSITY_SIGMA_HIGH,
@@ -147,3 +148,12 @@ def test_same_theta_gives_the_same_wind() -> None:
     a = turbulence_series(100.0, 25.0, 500, seed=11)
     b = turbulence_series(100.0, 25.0, 500, seed=11)
     assert np.array_equal(a, b)
+
+
+def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
+    inputs = {wind_model.IN_ETA: ("eta_u", "eta_v", "eta_w"),
+              wind_model.IN_POSITION_Z: ("position_O_z",), wind_model.IN_AIRSPEED: ("airspeed",)}
+    outputs = {wind_model.OUT_WIND: ("wind_O_x", "wind_O_y", "wind_O_z")}
+    for layout, names in ((inputs, WindModel.INPUTS), (outputs, WindModel.OUTPUTS)):
+        for start, block in layout.items():
+            assert names[start:start + len(block)] == block

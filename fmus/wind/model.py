@@ -9,24 +9,37 @@ The Dryden filters are the first-order discrete forms of the MATLAB Aerospace
 Toolbox block driven by unit-variance noise eta at sample time T = 0.1 s:
 ``x <- (1 - V T / L) x + sqrt(2 V T / L) sigma eta``. The noise samples are
 the component's inputs (the run's theta), taken at each 10 Hz sample instant.
+The sampling and the output are a numba kernel (cached on disk) on the role
+arrays; :func:`shear_speed` is also the tether's mean-wind profile.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 from ..common.parameters import Parameter, defaults
+from ..common.ports import Ports
 
 FT = 0.3048  # m per ft
 KT = 0.514444  # m/s per knot
 SAMPLE_TIME = 0.1  # s, sample time of the discrete Dryden filters (10 Hz noise)
 
-#: W20 (wind speed at 20 ft) that sets the low-altitude turbulence intensity.
-INTENSITY_W20 = {1: 15.0 * KT, 2: 30.0 * KT, 3: 45.0 * KT}
-#: sigma above 2000 ft (the 1750 ft scale length band), per intensity, in m/s.
-INTENSITY_SIGMA_HIGH = {1: 6.9 * FT, 2: 9.6 * FT, 3: 17.6 * FT}
+#: W20 (wind speed at 20 ft) that sets the low-altitude turbulence intensity, indexed by
+#: the intensity 1, 2, 3 (0: no turbulence).
+INTENSITY_W20 = (0.0, 15.0 * KT, 30.0 * KT, 45.0 * KT)
+#: sigma above 2000 ft (the 1750 ft scale length band) in m/s, indexed by the intensity.
+INTENSITY_SIGMA_HIGH = (0.0, 6.9 * FT, 9.6 * FT, 17.6 * FT)
+# Positions in the role arrays (contract order, tests/test_wind.py checks them).
+IN_ETA, IN_POSITION_Z, IN_AIRSPEED = 0, 5, 6
+OUT_WIND, OUT_PROFILE = 0, 3  # wind_O (3); shear speed, height, roughness, direction
+NEXT_SAMPLE = 3  # in the state array, after the turbulence u, v, w
+L_HIGH = 1750.0 * FT  # m, scale length above 2000 ft
 
 
+@njit(cache=True)
 def shear_speed(height: float, speed_ref: float, height_ref: float, roughness: float) -> float:
     """Mean wind speed of the log profile at ``height`` above ground (0 below z0)."""
     if height <= roughness:
@@ -34,6 +47,15 @@ def shear_speed(height: float, speed_ref: float, height_ref: float, roughness: f
     return speed_ref * math.log(height / roughness) / math.log(height_ref / roughness)
 
 
+@njit(cache=True)
+def _low_altitude(h_ft: float, intensity: int) -> tuple[float, float, float, float]:
+    """L_u, L_w, sigma_u, sigma_w of the low-altitude forms at h_ft feet."""
+    k = 0.177 + 0.000823 * h_ft
+    sigma_w = 0.1 * INTENSITY_W20[intensity]
+    return h_ft / k**1.2 * FT, h_ft * FT, sigma_w / k**0.4, sigma_w
+
+
+@njit(cache=True)
 def dryden_scales(height: float, intensity: int) -> tuple[float, float, float, float]:
     """Scale lengths L_u (= L_v), L_w and intensities sigma_u (= sigma_v), sigma_w in SI.
 
@@ -43,26 +65,22 @@ def dryden_scales(height: float, intensity: int) -> tuple[float, float, float, f
     """
     if intensity == 0:
         return 1.0, 1.0, 0.0, 0.0
-
-    def low(h_ft: float) -> tuple[float, float, float, float]:
-        k = 0.177 + 0.000823 * h_ft
-        sigma_w = 0.1 * INTENSITY_W20[intensity]
-        return h_ft / k**1.2 * FT, h_ft * FT, sigma_w / k**0.4, sigma_w
-
-    high = (1750.0 * FT, 1750.0 * FT, INTENSITY_SIGMA_HIGH[intensity],
-            INTENSITY_SIGMA_HIGH[intensity])
+    high = INTENSITY_SIGMA_HIGH[intensity]
     h_ft = max(height / FT, 10.0)
     if h_ft <= 1000.0:
-        return low(h_ft)
+        return _low_altitude(h_ft, intensity)
     if h_ft >= 2000.0:
-        return high
+        return L_HIGH, L_HIGH, high, high
     a = (h_ft - 1000.0) / 1000.0
-    return tuple((1 - a) * lo + a * hi for lo, hi in zip(low(1000.0), high, strict=True))  # type: ignore[return-value]
+    l_u, l_w, sigma_u, sigma_w = _low_altitude(1000.0, intensity)
+    return ((1 - a) * l_u + a * L_HIGH, (1 - a) * l_w + a * L_HIGH,
+            (1 - a) * sigma_u + a * high, (1 - a) * sigma_w + a * high)
 
 
-class WindModel:
+class WindModel(Ports):
     """Wind at the aircraft: shear at its altitude plus Dryden turbulence."""
 
+    ROLE = "wind"
     PARAMETERS = (
         Parameter("speed_ref", 9.8, "m/s", "mean wind speed at the reference height (shear W20)"),
         Parameter("height_ref", 20.0 * FT, "m", "reference height of the shear profile (20 ft)"),
@@ -73,51 +91,61 @@ class WindModel:
     )
 
     def __init__(self) -> None:
+        super().__init__()
         for name, value in defaults(self.PARAMETERS).items():
             setattr(self, name, value)
-        self.eta_u = self.eta_v = self.eta_w = 0.0
-        self.position_O_x = self.position_O_y = self.position_O_z = 0.0
-        self.airspeed = 20.0
-        self.wind_O_x = self.wind_O_y = self.wind_O_z = 0.0
-        # Start values that a master may hand to other components before initialisation.
-        self.shear_speed_ref, self.shear_height_ref = self.speed_ref, self.height_ref
-        self.shear_roughness, self.wind_direction = self.roughness, self.direction
-        self._turbulence = [0.0, 0.0, 0.0]  # u, v, w along the mean-wind axes
-        self._next_sample = 0.0
+        self.airspeed = 20.0  # the contract's start value
+        self._state = np.zeros(4)  # turbulence u, v, w along the mean-wind axes, next sample
+        self._publish_profile()  # start values a master may hand on before initialisation
 
     def initialize(self) -> None:
         if self.intensity not in (0, 1, 2, 3):
             raise ValueError(f"intensity must be 0, 1, 2 or 3, got {self.intensity}")
-        self.shear_speed_ref = self.speed_ref
-        self.shear_height_ref = self.height_ref
-        self.shear_roughness = self.roughness
-        self.wind_direction = self.direction
-        self._turbulence = [0.0, 0.0, 0.0]
-        self._next_sample = 0.0
-        self._update_output()
+        self._publish_profile()
+        self._state[:] = 0.0
+        self._settings = (float(self.speed_ref), float(self.height_ref), float(self.roughness),
+                          float(self.direction), int(self.intensity))
+        _publish(self.inputs, self.outputs, self._state, *self._settings[:4])
 
     def step(self, t: float, h: float) -> None:
-        # Draw the filters forward at every 10 Hz sample instant in [t, t + h).
-        while self._next_sample < t + h - 1e-9:
-            if self._next_sample >= t - 1e-9:
-                self._sample()
-            self._next_sample += SAMPLE_TIME
-        self._update_output()
+        _step(self.inputs, self.outputs, self._state, t, h, *self._settings)
 
-    def _sample(self) -> None:
-        L_uv, L_w, sigma_uv, sigma_w = dryden_scales(-self.position_O_z, self.intensity)
-        v_t = max(self.airspeed, 0.0) * SAMPLE_TIME
-        x = self._turbulence
-        for i, (L, sigma, eta) in enumerate(((L_uv, sigma_uv, self.eta_u),
-                                             (L_uv, sigma_uv, self.eta_v),
-                                             (L_w, sigma_w, self.eta_w))):
-            a = min(v_t / L, 1.0)
-            x[i] = (1.0 - a) * x[i] + math.sqrt(2.0 * a) * sigma * eta
+    def _publish_profile(self) -> None:
+        """The shear profile outputs: the parameters, for the tether's mean wind."""
+        self.shear_speed_ref, self.shear_height_ref = self.speed_ref, self.height_ref
+        self.shear_roughness, self.wind_direction = self.roughness, self.direction
 
-    def _update_output(self) -> None:
-        mean = shear_speed(-self.position_O_z, self.speed_ref, self.height_ref, self.roughness)
-        c, s = math.cos(self.direction), math.sin(self.direction)
-        u, v, w = self._turbulence
-        self.wind_O_x = (mean + u) * c - v * s
-        self.wind_O_y = (mean + u) * s + v * c
-        self.wind_O_z = w
+
+@njit(cache=True)
+def _step(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, t: float, h: float,
+          speed_ref: float, height_ref: float, roughness: float, direction: float,
+          intensity: int) -> None:
+    """Draw the filters forward at every 10 Hz sample instant in [t, t + h); the wind at t + h."""
+    while state[NEXT_SAMPLE] < t + h - 1e-9:
+        if state[NEXT_SAMPLE] >= t - 1e-9:
+            _sample(inputs, state, intensity)
+        state[NEXT_SAMPLE] += SAMPLE_TIME
+    _publish(inputs, outputs, state, speed_ref, height_ref, roughness, direction)
+
+
+@njit(cache=True)
+def _sample(inputs: np.ndarray, state: np.ndarray, intensity: int) -> None:
+    """One sample of the three discrete Dryden filters driven by the noise inputs eta."""
+    l_uv, l_w, sigma_uv, sigma_w = dryden_scales(-inputs[IN_POSITION_Z], intensity)
+    v_t = max(inputs[IN_AIRSPEED], 0.0) * SAMPLE_TIME
+    for i in range(3):
+        length, sigma = (l_w, sigma_w) if i == 2 else (l_uv, sigma_uv)
+        a = min(v_t / length, 1.0)
+        state[i] = (1.0 - a) * state[i] + math.sqrt(2.0 * a) * sigma * inputs[IN_ETA + i]
+
+
+@njit(cache=True)
+def _publish(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, speed_ref: float,
+             height_ref: float, roughness: float, direction: float) -> None:
+    """wind_O: the mean wind at the aircraft's height plus the turbulence, rotated into O."""
+    mean = shear_speed(-inputs[IN_POSITION_Z], speed_ref, height_ref, roughness)
+    c, s = math.cos(direction), math.sin(direction)
+    u, v, w = state[0], state[1], state[2]
+    outputs[OUT_WIND] = (mean + u) * c - v * s
+    outputs[OUT_WIND + 1] = (mean + u) * s + v * c
+    outputs[OUT_WIND + 2] = w
