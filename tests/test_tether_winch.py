@@ -16,28 +16,29 @@ import pytest
 from scipy.optimize import fsolve, root
 
 import kiteguard.fmus.tether_winch.model as tw
-from kiteguard.fmus.tether_winch.model import (
-    ACCEL_LIMIT,
-    C0,
-    D0,
-    FRICTION,
-    INERTIA,
-    MASS_PER_LENGTH,
-    SPEED_MAX,
-    SPEED_MIN,
-    ParticleTetherWinch,
-    stable_substep,
+from kiteguard.fmus.common.vehicle import (
+    DRUM_FRICTION,
+    DRUM_INERTIA,
+    REEL_ACCEL_LIMIT,
+    REEL_SPEED_MAX,
+    REEL_SPEED_MIN,
+    TETHER_DAMPING,
+    TETHER_DIAMETER,
+    TETHER_DRAG_COEFFICIENT,
+    TETHER_MASS_PER_LENGTH,
+    TETHER_STIFFNESS,
 )
+from kiteguard.fmus.tether_winch.model import ParticleTetherWinch, stable_substep
 
 H = 0.01  # s, communication step of the default scenario
 
 def make(length: float, kite_O: tuple[float, float, float], segments: int = 5,
          brake: bool = False, wind: float = 0.0, direction: float = 0.0,
          kite_velocity_O: tuple[float, float, float] = (0.0, 0.0, 0.0),
-         gravity: float = 9.81) -> ParticleTetherWinch:
+         gravity: float = 9.81, rho: float = 1.225) -> ParticleTetherWinch:
     """Initialised model with the kite at ``kite_O``."""
     m = ParticleTetherWinch()
-    m.length0, m.segments, m.brake, m.gravity = length, segments, brake, gravity
+    m.length0, m.segments, m.brake, m.gravity, m.rho = length, segments, brake, gravity, rho
     m.kite_position_O_x, m.kite_position_O_y, m.kite_position_O_z = kite_O
     m.kite_velocity_O_x, m.kite_velocity_O_y, m.kite_velocity_O_z = kite_velocity_O
     m.shear_speed_ref, m.wind_direction = wind, direction
@@ -75,7 +76,7 @@ def test_static_end_force_stretches_by_f_over_c(segments: int) -> None:
     chord = 1.01 * length
     force = m.force_ground
     assert m.tether_length == length
-    assert chord - length == pytest.approx(force * length / C0, rel=1e-9)
+    assert chord - length == pytest.approx(force * length / TETHER_STIFFNESS, rel=1e-9)
     assert force == pytest.approx(614600.0 * 0.01, rel=1e-9)
     np.testing.assert_allclose(kite_force(m), -force * u_O, rtol=1e-9, atol=1e-9)
     # the particles sit evenly on the chord: every segment carries the same tension
@@ -88,8 +89,8 @@ def test_static_end_force_stretches_by_f_over_c(segments: int) -> None:
 def lumped_static(length: float, kite_O: np.ndarray, n: int) -> np.ndarray:
     """Static lumped-mass chain (independent of the model): force balance by fsolve."""
     l_s = length / n
-    c_s = C0 / l_s
-    weight = MASS_PER_LENGTH * l_s * 9.81
+    c_s = TETHER_STIFFNESS / l_s
+    weight = TETHER_MASS_PER_LENGTH * l_s * 9.81
 
     def residual(x: np.ndarray) -> np.ndarray:
         p = np.vstack([np.zeros(3), x.reshape(n - 1, 3), kite_O])
@@ -112,13 +113,14 @@ def lumped_static(length: float, kite_O: np.ndarray, n: int) -> np.ndarray:
 def elastic_catenary(length: float, horizontal: float, height: float,
                      s: np.ndarray) -> np.ndarray:
     """Irvine's elastic catenary (EA = c0, weight m' g per unstretched metre) at arc s."""
-    w = MASS_PER_LENGTH * 9.81
+    w = TETHER_MASS_PER_LENGTH * 9.81
 
     def shape(hv: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         h_t, v_t = hv
-        x = h_t * s / C0 + h_t / w * (np.arcsinh((v_t + w * s) / h_t) - np.arcsinh(v_t / h_t))
-        z = (v_t * s + 0.5 * w * s * s) / C0 + (np.hypot(h_t, v_t + w * s)
-                                                 - np.hypot(h_t, v_t)) / w
+        x = h_t * s / TETHER_STIFFNESS + h_t / w * (np.arcsinh((v_t + w * s) / h_t)
+                                                    - np.arcsinh(v_t / h_t))
+        z = (v_t * s + 0.5 * w * s * s) / TETHER_STIFFNESS + (np.hypot(h_t, v_t + w * s)
+                                                              - np.hypot(h_t, v_t)) / w
         return x, z
 
     def residual(hv: np.ndarray) -> list[float]:
@@ -138,8 +140,9 @@ def distance_to_curve(points_O: np.ndarray, curve: np.ndarray) -> float:
 def test_gravity_shape_is_the_elastic_catenary() -> None:
     """A sagging tether settles on the lumped-mass catenary, close to the continuous one.
 
-    Started straight and weightless, gravity is switched on and the tether
-    settles. The settled particles match the independent lumped-mass static
+    Weightless, the tether hangs straight. Under gravity, hung at a longer
+    chord, the kite end is moved to the shorter one and the tether settles
+    in viscous air. The settled particles match the independent lumped-mass static
     solution to 5 mm (the residual swing after settling), and the model's
     own initialisation is that solution. Against the continuous elastic
     catenary the lumped chain differs by its straight segments: each chord
@@ -151,9 +154,11 @@ def test_gravity_shape_is_the_elastic_catenary() -> None:
     """
     length, n = 200.0, 5
     kite_O = 0.98 * length * np.array([math.cos(0.7), 0.0, -math.sin(0.7)])
-    m = make(length, tuple(kite_O), n, brake=True, gravity=0.0)
-    np.testing.assert_allclose(points(m), np.outer(np.arange(n + 1) / n, kite_O), atol=1e-12)
-    m.gravity, m.rho = 9.81, 100.0 * 1.225
+    weightless = make(length, tuple(kite_O), n, brake=True, gravity=0.0)
+    np.testing.assert_allclose(points(weightless), np.outer(np.arange(n + 1) / n, kite_O),
+                               atol=1e-12)
+    m = make(length, tuple(kite_O / 0.98), n, brake=True, rho=100.0 * 1.225)
+    m.kite_position_O_x, m.kite_position_O_y, m.kite_position_O_z = kite_O
     run(m, 80.0)
     settled = points(m)
     assert np.abs(np.array(m.velocities_O())).max() < 1e-2  # mm-amplitude residual swing
@@ -189,25 +194,25 @@ def test_reel_out_keeps_mass_equal_to_m_prime_length() -> None:
     lengths = [m.tether_length]
     t = 0.0
     for _ in range(200):  # reel out under a torque 0.5 N m above the hold torque
-        m.winch_torque_cmd = -r * m.force_ground + FRICTION * m.reel_speed / r + 0.5
+        m.winch_torque_cmd = -r * m.force_ground + DRUM_FRICTION * m.reel_speed / r + 0.5
         m.step(t, H)
         t += H
-        assert sum(m.point_masses()) == pytest.approx(MASS_PER_LENGTH * m.tether_length,
+        assert sum(m.point_masses()) == pytest.approx(TETHER_MASS_PER_LENGTH * m.tether_length,
                                                       rel=1e-12)
         lengths.append(m.tether_length)
     assert m.tether_length > 148.2
     assert np.all(np.diff(lengths) > 0)
     for _ in range(500):  # brake: the reel speed decays at 20 1/s
-        m.winch_torque_cmd = (-r * m.force_ground + FRICTION * m.reel_speed / r
-                              - 20.0 * INERTIA * m.reel_speed / r)
+        m.winch_torque_cmd = (-r * m.force_ground + DRUM_FRICTION * m.reel_speed / r
+                              - 20.0 * DRUM_INERTIA * m.reel_speed / r)
         m.step(t, H)
         t += H
     assert abs(m.reel_speed) < 1e-6
     masses = m.point_masses()
-    assert sum(masses) == pytest.approx(MASS_PER_LENGTH * m.tether_length, rel=1e-12)
+    assert sum(masses) == pytest.approx(TETHER_MASS_PER_LENGTH * m.tether_length, rel=1e-12)
     # vertical balance: kite force + ground reaction = weight of m' l_t
     ground_z = -m.force_ground + masses[0] * 9.81  # bottom segment points straight up
-    weight = MASS_PER_LENGTH * m.tether_length * 9.81
+    weight = TETHER_MASS_PER_LENGTH * m.tether_length * 9.81
     assert m.force_kite_O_z + ground_z == pytest.approx(weight, rel=1e-6)
     assert m.force_kite_O_x == pytest.approx(0.0, abs=1e-9)
 
@@ -221,12 +226,13 @@ def test_winch_respects_limits_and_power_is_force_times_speed() -> None:
     m = make(300.0, (150.0, 0.0, -260.0))
     r = m.drum_radius
     m.winch_torque_cmd = -r * m.force_ground + 2.0
-    v_inf = r * (r * m.force_ground + m.winch_torque_cmd) / FRICTION
-    decay = math.exp(-FRICTION / INERTIA * H)
+    v_inf = r * (r * m.force_ground + m.winch_torque_cmd) / DRUM_FRICTION
+    decay = math.exp(-DRUM_FRICTION / DRUM_INERTIA * H)
     m.step(0.0, H)
     assert m.reel_speed == pytest.approx(v_inf * (1.0 - decay), rel=5e-3)
-    assert m.winch_acceleration == pytest.approx(v_inf * FRICTION / INERTIA * decay, rel=5e-3)
-    assert m.winch_acceleration < ACCEL_LIMIT
+    assert m.winch_acceleration == pytest.approx(v_inf * DRUM_FRICTION / DRUM_INERTIA * decay,
+                                                 rel=5e-3)
+    assert m.winch_acceleration < REEL_ACCEL_LIMIT
     m = make(300.0, (200.0, 0.0, -230.0), wind=8.0)
     t, previous = H, m.reel_speed
     saturated = set()
@@ -235,14 +241,14 @@ def test_winch_respects_limits_and_power_is_force_times_speed() -> None:
         for _ in range(800):
             m.step(t, H)
             t += H
-            assert SPEED_MIN <= m.reel_speed <= SPEED_MAX
-            assert abs(m.winch_acceleration) <= ACCEL_LIMIT * (1 + 1e-12)
-            assert abs(m.reel_speed - previous) <= ACCEL_LIMIT * H * (1 + 1e-12)
+            assert REEL_SPEED_MIN <= m.reel_speed <= REEL_SPEED_MAX
+            assert abs(m.winch_acceleration) <= REEL_ACCEL_LIMIT * (1 + 1e-12)
+            assert abs(m.reel_speed - previous) <= REEL_ACCEL_LIMIT * H * (1 + 1e-12)
             assert m.mechanical_power == m.force_ground * m.reel_speed
             assert math.isfinite(m.force_kite_O_x) and m.force_ground >= 0.0
             previous = m.reel_speed
             saturated.add(m.reel_speed)
-    assert SPEED_MAX in saturated and SPEED_MIN in saturated
+    assert REEL_SPEED_MAX in saturated and REEL_SPEED_MIN in saturated
 
 
 # 5. slack ------------------------------------------------------------------------
@@ -262,7 +268,7 @@ def test_zero_force_when_slack() -> None:
     # taut (0.1 mm) but its damper (-237 N) outweighs its spring (3 N): no push on the kite
     taut = make(length, tuple((length + 1e-3) * u_O), brake=True,
                 kite_velocity_O=tuple(-10.0 * u_O), gravity=0.0)
-    tension = C0 / length * 1e-3
+    tension = TETHER_STIFFNESS / length * 1e-3
     assert taut.force_ground == pytest.approx(tension)
     taut.step(0.0, 1e-5)
     top = np.array(taut.points_O()[-1]) - np.array(taut.points_O()[-2])
@@ -288,7 +294,7 @@ def test_steady_reel_out_adds_no_damping_force() -> None:
     m.reel_speed = speed  # a winch already paying out at 5 m/s
     t = 0.0
     for _ in range(300):
-        m.winch_torque_cmd = -r * m.force_ground + FRICTION * m.reel_speed / r
+        m.winch_torque_cmd = -r * m.force_ground + DRUM_FRICTION * m.reel_speed / r
         m.step(t, H)
         t += H
         m.kite_position_O_x, m.kite_position_O_y, m.kite_position_O_z = (
@@ -296,9 +302,10 @@ def test_steady_reel_out_adds_no_damping_force() -> None:
     assert m.reel_speed == pytest.approx(speed, abs=0.05)  # the hold torque lags a little
     chord = length + stretch + speed * t
     # static tension plus the damping of the small actual elongation rate
-    expected = (C0 * (chord - m.tether_length) + D0 * (speed - m.reel_speed)) / m.tether_length
+    expected = (TETHER_STIFFNESS * (chord - m.tether_length)
+                + TETHER_DAMPING * (speed - m.reel_speed)) / m.tether_length
     assert m.force_ground == pytest.approx(expected, abs=2.0)
-    assert D0 * speed / m.tether_length > 15.0
+    assert TETHER_DAMPING * speed / m.tether_length > 15.0
 
 
 # drag -------------------------------------------------------------------------------
@@ -319,7 +326,7 @@ def test_drag_pulls_downwind_with_the_shear_profile() -> None:
     mid = -0.5 * (p[1:, 2] + p[:-1, 2])
     u = np.array([tw.shear_speed(h, 10.0, m.shear_height_ref, m.shear_roughness) for h in mid])
     stretched = 1.005 * length / n  # drag acts on the stretched segment length |d|
-    drag = 0.5 * m.rho * tw.DRAG_COEFFICIENT * tw.DIAMETER * stretched * u**2
+    drag = 0.5 * m.rho * TETHER_DRAG_COEFFICIENT * TETHER_DIAMETER * stretched * u**2
     e0 = p[1] / np.linalg.norm(p[1])
     ground_y = m.force_ground * e0[1] + 0.5 * drag[0]
     assert m.force_kite_O_y > 0.0 and p[1:-1, 1].min() > 0.0  # blown east
@@ -335,8 +342,8 @@ def test_stability_limit_matches_the_linear_chain(segments: int) -> None:
     l_s = 20.0
     n = segments - 1
     lap = 2 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1)
-    mass = MASS_PER_LENGTH * l_s
-    k_m, d_m = C0 / l_s / mass * lap, D0 / l_s / mass * lap
+    mass = TETHER_MASS_PER_LENGTH * l_s
+    k_m, d_m = TETHER_STIFFNESS / l_s / mass * lap, TETHER_DAMPING / l_s / mass * lap
 
     def radius(h: float) -> float:
         # v' = v - h (K x + D v), x' = x + h v'
@@ -380,3 +387,20 @@ def test_parameter_checks() -> None:
     m.winch_torque_cmd = -1000.0
     with pytest.raises(ValueError, match="length_min"):
         run(m, 5.0)
+
+
+def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
+    xyz = ("x", "y", "z")
+    inputs = {tw.IN_KITE: tuple(f"kite_position_O_{a}" for a in xyz)
+              + tuple(f"kite_velocity_O_{a}" for a in xyz),
+              tw.IN_TORQUE: ("winch_torque_cmd",),
+              tw.IN_SHEAR: ("shear_speed_ref", "shear_height_ref", "shear_roughness",
+                            "wind_direction")}
+    outputs = {tw.OUT_FORCE_KITE: tuple(f"force_kite_O_{a}" for a in xyz),
+               tw.OUT_FORCE_GROUND: ("force_ground",), tw.OUT_LENGTH: ("tether_length",),
+               tw.OUT_REEL_SPEED: ("reel_speed",), tw.OUT_ACCELERATION: ("winch_acceleration",),
+               tw.OUT_POWER: ("mechanical_power",)}
+    for layout, names in ((inputs, ParticleTetherWinch.INPUTS),
+                          (outputs, ParticleTetherWinch.OUTPUTS)):
+        for start, block in layout.items():
+            assert names[start:start + len(block)] == block

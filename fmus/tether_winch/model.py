@@ -10,7 +10,7 @@ segment length l_s = l_t / n_s follows the reeled-out length l_t.
 
 - Segment j (point j to j + 1, d = p_{j+1} - p_j, e = d / |d|) pulls with
   T = c_s (|d| - l_s) + d_s (e . (v_{j+1} - v_j) - v_reel / n_s) along e,
-  c_s = C0 / l_s, d_s = D0 / l_s. The damper acts on the elongation rate
+  c_s = c0 / l_s, d_s = d0 / l_s. The damper acts on the elongation rate
   d(|d| - l_s)/dt, so reeling out (l_s growing by v_reel / n_s) is not
   damped as if the segment were shortening. T = 0 when slack (|d| < l_s)
   and T >= 0 always (a rope does not push).
@@ -42,9 +42,13 @@ half of h_crit for the shortest tether reachable in the step (0.01 s
 steps: 17 sub-steps at 100 m, 8 at 180 m, 3 at 500 m). The kite end moves
 along p_kite + v_kite (t - t_i) within a step (first-order hold of the
 inputs), so its path stays continuous from step to step. The winch is
-advanced in the same sub-steps on the bottom segment's tension. The force
-evaluation and the sub-step loop are compiled with numba (cached on disk) and
-work in place on preallocated arrays.
+advanced in the same sub-steps on the bottom segment's tension.
+
+A step is one call of a numba kernel (cached on disk) that reads the role
+inputs, samples the wind, integrates and writes the role outputs in place on
+preallocated arrays. The winch state (length, reel speed, reel acceleration)
+is the outputs of those names. The tether's and the drum's data (c0, d0, m',
+d_t, Cd, J, c_f, the limits) are in :mod:`..common.vehicle`.
 """
 
 from __future__ import annotations
@@ -55,20 +59,37 @@ import numpy as np
 from numba import njit
 
 from ..common.parameters import Parameter, defaults
+from ..common.ports import Ports
+from ..common.vehicle import (
+    DRUM_FRICTION,
+    DRUM_INERTIA,
+    DRUM_RADIUS,
+    REEL_ACCEL_LIMIT,
+    REEL_SPEED_MAX,
+    REEL_SPEED_MIN,
+    TETHER_DAMPING,
+    TETHER_DIAMETER,
+    TETHER_DRAG_COEFFICIENT,
+    TETHER_MASS_PER_LENGTH,
+    TETHER_STIFFNESS,
+)
 from ..wind.model import shear_speed
 
-C0 = 614600.0  # N, axial stiffness times length (4 mm Dyneema; paper: 10243 N/m at 60 m)
-D0 = 473.0  # N s, axial damping times length (paper: 7.8833 N s/m at 60 m)
-MASS_PER_LENGTH = 0.0046  # kg/m (the paper's "density")
-DIAMETER = 0.0025  # m
-DRAG_COEFFICIENT = 1.2
-INERTIA = 0.08  # kg m2, drum inertia (paper)
-FRICTION = 0.6  # N m s/rad, viscous drum friction (paper)
-ACCEL_LIMIT = 5.0  # m/s2
-SPEED_MIN, SPEED_MAX = -15.0, 20.0  # m/s
+# the controller imports these names from here
+ACCEL_LIMIT, FRICTION, INERTIA, SPEED_MIN = (REEL_ACCEL_LIMIT, DRUM_FRICTION, DRUM_INERTIA,
+                                             REEL_SPEED_MIN)
 STABILITY_MARGIN = 0.5  # sub-step as a fraction of the stability limit
+# Planes of the tether array (5, n_s + 1, 3), rows j in O: the positions and velocities of
+# the points 0 (ground) .. n_s (kite); per segment j (rows 0 .. n_s - 1) the tension force
+# on point j, half the drag, and the mean wind at the midpoint (x, y).
+P, V, F, G, W = range(5)
+# Positions in the role arrays (contract order, tests/test_tether_winch.py checks them).
+IN_KITE, IN_TORQUE, IN_SHEAR = 0, 6, 7  # kite position and velocity (6); shear profile (4)
+OUT_FORCE_KITE, OUT_FORCE_GROUND, OUT_LENGTH, OUT_REEL_SPEED = 0, 3, 4, 5
+OUT_ACCELERATION, OUT_POWER = 6, 7
 
 
+@njit(cache=True)
 def stable_substep(segment_length: float, segments: int) -> float:
     """Stability limit (s) of semi-implicit Euler for the stiffest axial tether mode.
 
@@ -76,25 +97,21 @@ def stable_substep(segment_length: float, segments: int) -> float:
     the limit follows from the Jury conditions omega^2 h^2 + 2 beta h < 4.
     """
     lam = 4.0 * math.sin(0.5 * math.pi * (segments - 1) / segments) ** 2
-    mass = MASS_PER_LENGTH * segment_length
-    omega2 = lam * C0 / segment_length / mass
-    beta = lam * D0 / segment_length / mass
+    mass = TETHER_MASS_PER_LENGTH * segment_length
+    omega2 = lam * TETHER_STIFFNESS / segment_length / mass
+    beta = lam * TETHER_DAMPING / segment_length / mass
     return 4.0 / (beta + math.sqrt(beta * beta + 4.0 * omega2))
 
 
-class ParticleTetherWinch:
-    """Particle tether + drum winch filling the ``tether_winch`` role.
+class ParticleTetherWinch(Ports):
+    """Particle tether + drum winch filling the ``tether_winch`` role."""
 
-    The state lives in preallocated arrays (point j: ``_p[j]``, ``_v[j]``, in O;
-    ``_px`` ... are views of their columns) that the compiled kernels update
-    in place, so a step allocates nothing.
-    """
-
+    ROLE = "tether_winch"
     PARAMETERS = (
         Parameter("length0", 100.0, "m", "initial unstretched tether length"),
         Parameter("segments", 5, "1", "tether segments n_s (n_s - 1 integrated particles)",
                   "Integer"),
-        Parameter("drum_radius", 0.1, "m", "winch drum radius"),
+        Parameter("drum_radius", DRUM_RADIUS, "m", "winch drum radius"),
         Parameter("brake", False, "1", "drum held by its brake: the length stays fixed",
                   "Boolean"),
         Parameter("rho", 1.225, "kg/m3", "air density (0 switches off the tether drag)"),
@@ -106,15 +123,10 @@ class ParticleTetherWinch:
     )
 
     def __init__(self) -> None:
+        super().__init__()
         for name, value in defaults(self.PARAMETERS).items():
             setattr(self, name, value)
-        for name in ("kite_position_O_x", "kite_position_O_y", "kite_position_O_z",
-                     "kite_velocity_O_x", "kite_velocity_O_y", "kite_velocity_O_z",
-                     "winch_torque_cmd", "shear_speed_ref", "wind_direction",
-                     "force_kite_O_x", "force_kite_O_y", "force_kite_O_z", "force_ground",
-                     "reel_speed", "winch_acceleration", "mechanical_power"):
-            setattr(self, name, 0.0)
-        self.shear_height_ref = 6.096
+        self.shear_height_ref = 6.096  # the contract's start values
         self.shear_roughness = 0.04572
         self.tether_length = float(self.length0)
 
@@ -131,78 +143,34 @@ class ParticleTetherWinch:
         self.tether_length = float(self.length0)
         self.reel_speed = 0.0
         self.winch_acceleration = 0.0
-        # points 0 (ground) .. n (kite): positions and velocities in O
-        self._p, self._v = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
-        # per segment j: tension force on point j, half the drag, midpoint mean wind (O)
-        self._f, self._g, self._w = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 2))
-        self._px, self._py, self._pz = self._p[:, 0], self._p[:, 1], self._p[:, 2]
-        self._vx, self._vy, self._vz = self._v[:, 0], self._v[:, 1], self._v[:, 2]
-        self._fx, self._fy, self._fz = self._f[:, 0], self._f[:, 1], self._f[:, 2]
-        self._gx, self._gy, self._gz = self._g[:, 0], self._g[:, 1], self._g[:, 2]
-        self._wx, self._wy = self._w[:, 0], self._w[:, 1]
-        self._kite = np.zeros(6)  # kite position and velocity in O over a step
-        self._winch = np.zeros(6)  # length, reel speed, reel accel, torque, radius, brake
-        self._p[n] = (self.kite_position_O_x, self.kite_position_O_y, self.kite_position_O_z)
-        self._v[n] = (self.kite_velocity_O_x, self.kite_velocity_O_y, self.kite_velocity_O_z)
+        self._tether = np.zeros((5, n + 1, 3))
+        self._tether[P, n] = self.inputs[IN_KITE:IN_KITE + 3]
+        self._tether[V, n] = self.inputs[IN_KITE + 3:IN_KITE + 6]
         self._hang()
-        self._sample_wind()
-        self.force_ground = _forces(self._p, self._v, self._f, self._g, self._w,
-                                    self.tether_length, self.reel_speed, self.rho)
-        self._publish()
+        self._settings = (max(int(self.substeps), 1), float(self.length_min),
+                          float(self.drum_radius), bool(self.brake), float(self.rho),
+                          float(self.gravity))
+        _start(self.inputs, self.outputs, self._tether, self._settings[4], self._settings[5])
 
     def step(self, t: float, h: float) -> None:
         """Advance tether and winch from t to t + h (inputs held, kite end on p + v t)."""
-        n = int(self.segments)
-        if self.tether_length < self.length_min:
+        if _step(self.inputs, self.outputs, self._tether, h, *self._settings):
             raise ValueError(f"tether length {self.tether_length:.3f} m is below length_min "
                              f"= {self.length_min} m")
-        shortest = max(self.tether_length + SPEED_MIN * h, self.length_min)  # in this step
-        n_sub = max(int(self.substeps), 1,
-                    math.ceil(h / (STABILITY_MARGIN * stable_substep(shortest / n, n))))
-        kite, winch = self._kite, self._winch
-        kite[:] = (self.kite_position_O_x, self.kite_position_O_y, self.kite_position_O_z,
-                   self.kite_velocity_O_x, self.kite_velocity_O_y, self.kite_velocity_O_z)
-        winch[:] = (self.tether_length, self.reel_speed, self.winch_acceleration,
-                    self.winch_torque_cmd, self.drum_radius, 1.0 if self.brake else 0.0)
-        self._p[n] = kite[:3]
-        self._v[n] = kite[3:]
-        self._sample_wind()
-        self.force_ground = _advance(self._p, self._v, self._f, self._g, self._w, kite, winch,
-                                     n_sub, h / n_sub, self.rho, self.gravity)
-        self.tether_length, self.reel_speed, self.winch_acceleration = winch[:3].tolist()
-        self._publish()
 
     def points_O(self) -> list[tuple[float, float, float]]:
         """Positions (m, frame O) of the points 0 (ground) .. n_s (kite)."""
-        return [tuple(point) for point in self._p.tolist()]
+        return [tuple(point) for point in self._tether[P].tolist()]
 
     def velocities_O(self) -> list[tuple[float, float, float]]:
         """Velocities (m/s, frame O) of the points 0 (ground) .. n_s (kite)."""
-        return [tuple(velocity) for velocity in self._v.tolist()]
+        return [tuple(velocity) for velocity in self._tether[V].tolist()]
 
     def point_masses(self) -> list[float]:
         """Masses (kg) of the points 0 .. n_s: m' l_s inside, half of it at the ends."""
         n = int(self.segments)
-        m = MASS_PER_LENGTH * self.tether_length / n
+        m = TETHER_MASS_PER_LENGTH * self.tether_length / n
         return [0.5 * m] + [m] * (n - 1) + [0.5 * m]
-
-    def _sample_wind(self) -> None:
-        """Log-shear mean wind at the segment midpoints (blows towards wind_direction)."""
-        pz, wx, wy = self._pz, self._wx, self._wy
-        c, s = math.cos(self.wind_direction), math.sin(self.wind_direction)
-        for j in range(len(wx)):
-            speed = shear_speed(-0.5 * (pz[j] + pz[j + 1]), self.shear_speed_ref,
-                                self.shear_height_ref, self.shear_roughness)
-            wx[j], wy[j] = speed * c, speed * s
-
-    def _publish(self) -> None:
-        """Outputs from the last evaluation: kite force (tension, half drag, half weight), power."""
-        top_weight = 0.5 * MASS_PER_LENGTH * self.tether_length / int(self.segments) * self.gravity
-        (fx, fy, fz), (gx, gy, gz) = self._f[-1].tolist(), self._g[-1].tolist()
-        self.force_kite_O_x = gx - fx
-        self.force_kite_O_y = gy - fy
-        self.force_kite_O_z = gz - fz + top_weight
-        self.mechanical_power = self.force_ground * self.reel_speed
 
     def _hang(self) -> None:
         """Interior particles at rest on the static lumped-mass catenary through the ends.
@@ -214,28 +182,85 @@ class ParticleTetherWinch:
         or a slack tether hanging straight down) the particles go on the
         straight line at rest.
         """
-        n = int(self.segments)
-        kx, ky, kz = self._px[n], self._py[n], self._pz[n]
+        p = self._tether[P]
+        n = len(p) - 1
+        kx, ky, kz = p[n].tolist()
         horizontal = math.hypot(kx, ky)
         ux, uy = (kx / horizontal, ky / horizontal) if horizontal > 1e-9 else (1.0, 0.0)
         points = _catenary(horizontal, -kz, self.tether_length, n, self.gravity)
         for i in range(1, n):
             if points is None:
-                self._px[i], self._py[i], self._pz[i] = kx * i / n, ky * i / n, kz * i / n
+                p[i] = kx * i / n, ky * i / n, kz * i / n
             else:
                 s, height = points[i]
-                self._px[i], self._py[i], self._pz[i] = s * ux, s * uy, -height
+                p[i] = s * ux, s * uy, -height
 
 
 @njit(cache=True)
-def _forces(p: np.ndarray, v: np.ndarray, f: np.ndarray, g: np.ndarray, w: np.ndarray,
-            length: float, reel_speed: float, rho: float) -> float:
-    """Fill the segment tension forces ``f`` and half drags ``g``; return the ground tension."""
-    n = f.shape[0]
+def _start(inputs: np.ndarray, outputs: np.ndarray, tether: np.ndarray, rho: float,
+           gravity: float) -> None:
+    """Outputs of the tether as it hangs, for the current inputs and winch state."""
+    _sample_wind(inputs, tether)
+    force_ground = _forces(tether, outputs[OUT_LENGTH], outputs[OUT_REEL_SPEED], rho)
+    _publish(outputs, tether, force_ground, gravity)
+
+
+@njit(cache=True)
+def _step(inputs: np.ndarray, outputs: np.ndarray, tether: np.ndarray, h: float,
+          substeps: int, length_min: float, drum_radius: float, brake: bool, rho: float,
+          gravity: float) -> bool:
+    """One communication step h; True (and nothing done) if the tether is below length_min."""
+    n = tether.shape[1] - 1
+    length = outputs[OUT_LENGTH]
+    if length < length_min:
+        return True
+    shortest = max(length + REEL_SPEED_MIN * h, length_min)  # in this step
+    n_sub = max(substeps, 1,
+                math.ceil(h / (STABILITY_MARGIN * stable_substep(shortest / n, n))))
+    for a in range(3):
+        tether[P, n, a] = inputs[IN_KITE + a]
+        tether[V, n, a] = inputs[IN_KITE + 3 + a]
+    _sample_wind(inputs, tether)
+    force_ground = _advance(inputs, outputs, tether, n_sub, h / n_sub, drum_radius, brake,
+                            rho, gravity)
+    _publish(outputs, tether, force_ground, gravity)
+    return False
+
+
+@njit(cache=True)
+def _sample_wind(inputs: np.ndarray, tether: np.ndarray) -> None:
+    """Log-shear mean wind at the segment midpoints (blows towards wind_direction)."""
+    p, w = tether[P], tether[W]
+    speed_ref, height_ref, roughness, direction = (inputs[IN_SHEAR], inputs[IN_SHEAR + 1],
+                                                   inputs[IN_SHEAR + 2], inputs[IN_SHEAR + 3])
+    c, s = math.cos(direction), math.sin(direction)
+    for j in range(tether.shape[1] - 1):
+        speed = shear_speed(-0.5 * (p[j, 2] + p[j + 1, 2]), speed_ref, height_ref, roughness)
+        w[j, 0], w[j, 1] = speed * c, speed * s
+
+
+@njit(cache=True)
+def _publish(outputs: np.ndarray, tether: np.ndarray, force_ground: float,
+             gravity: float) -> None:
+    """Outputs from the last evaluation: kite force (tension, half drag, half weight), power."""
+    n = tether.shape[1] - 1
+    top_weight = 0.5 * TETHER_MASS_PER_LENGTH * outputs[OUT_LENGTH] / n * gravity
+    for a in range(3):
+        outputs[OUT_FORCE_KITE + a] = tether[G, n - 1, a] - tether[F, n - 1, a]
+    outputs[OUT_FORCE_KITE + 2] += top_weight
+    outputs[OUT_FORCE_GROUND] = force_ground
+    outputs[OUT_POWER] = force_ground * outputs[OUT_REEL_SPEED]
+
+
+@njit(cache=True)
+def _forces(tether: np.ndarray, length: float, reel_speed: float, rho: float) -> float:
+    """Fill the segment tension forces and half drags; return the ground tension."""
+    p, v, f, g, w = tether[P], tether[V], tether[F], tether[G], tether[W]
+    n = tether.shape[1] - 1
     l_s = length / n
-    c_s, d_s = C0 / l_s, D0 / l_s
+    c_s, d_s = TETHER_STIFFNESS / l_s, TETHER_DAMPING / l_s
     reel_rate = reel_speed / n  # d l_s / dt
-    k_drag = 0.25 * rho * DRAG_COEFFICIENT * DIAMETER  # half of 0.5 rho Cd d_t
+    k_drag = 0.25 * rho * TETHER_DRAG_COEFFICIENT * TETHER_DIAMETER  # half of 0.5 rho Cd d_t
     tension_ground = 0.0
     for j in range(n):
         dx, dy, dz = p[j + 1, 0] - p[j, 0], p[j + 1, 1] - p[j, 1], p[j + 1, 2] - p[j, 2]
@@ -263,30 +288,30 @@ def _forces(p: np.ndarray, v: np.ndarray, f: np.ndarray, g: np.ndarray, w: np.nd
 
 
 @njit(cache=True)
-def _advance(p: np.ndarray, v: np.ndarray, f: np.ndarray, g: np.ndarray, w: np.ndarray,
-             kite: np.ndarray, winch: np.ndarray, n_sub: int, dt: float, rho: float,
-             gravity: float) -> float:
+def _advance(inputs: np.ndarray, outputs: np.ndarray, tether: np.ndarray, n_sub: int, dt: float,
+             r: float, brake: bool, rho: float, gravity: float) -> float:
     """``n_sub`` semi-implicit Euler sub-steps of tether and winch; return the ground tension.
 
-    ``kite`` holds the kite's position and velocity (O) at the start of the step,
-    ``winch`` the length, reel speed, reel acceleration, torque, drum radius and
-    brake flag; both the points and ``winch`` are updated in place.
+    The kite end starts at the kite's position and moves with its velocity
+    (inputs); the points and the winch state in ``outputs`` (length, reel
+    speed, reel acceleration) are updated in place.
     """
-    n = f.shape[0]
-    length, speed, accel_out, tau, r, brake = winch[0], winch[1], winch[2], winch[3], \
-        winch[4], winch[5] != 0.0
+    p, v, f, g = tether[P], tether[V], tether[F], tether[G]
+    n = tether.shape[1] - 1
+    length, speed = outputs[OUT_LENGTH], outputs[OUT_REEL_SPEED]
+    accel_out, tau = outputs[OUT_ACCELERATION], inputs[IN_TORQUE]
     for k in range(1, n_sub + 1):
-        tension_ground = _forces(p, v, f, g, w, length, speed, rho)
+        tension_ground = _forces(tether, length, speed, rho)
         l_s = length / n
-        scale = dt / (MASS_PER_LENGTH * l_s)
-        weight = MASS_PER_LENGTH * l_s * gravity
+        scale = dt / (TETHER_MASS_PER_LENGTH * l_s)
+        weight = TETHER_MASS_PER_LENGTH * l_s * gravity
         # winch: drum dynamics, then the reel acceleration and speed limits
         if brake:
             new_speed = 0.0
         else:
-            accel = r * (r * tension_ground - FRICTION * speed / r + tau) / INERTIA
-            accel = min(max(accel, -ACCEL_LIMIT), ACCEL_LIMIT)
-            new_speed = min(max(speed + dt * accel, SPEED_MIN), SPEED_MAX)
+            accel = r * (r * tension_ground - DRUM_FRICTION * speed / r + tau) / DRUM_INERTIA
+            accel = min(max(accel, -REEL_ACCEL_LIMIT), REEL_ACCEL_LIMIT)
+            new_speed = min(max(speed + dt * accel, REEL_SPEED_MIN), REEL_SPEED_MAX)
         accel_out = (new_speed - speed) / dt
         speed = new_speed
         length += dt * speed
@@ -302,21 +327,22 @@ def _advance(p: np.ndarray, v: np.ndarray, f: np.ndarray, g: np.ndarray, w: np.n
             ax, ay, az = g[i, 0] - f[i, 0], g[i, 1] - f[i, 1], g[i, 2] - f[i, 2] + weight
         tk = k * dt
         for a in range(3):
-            p[n, a] = kite[a] + kite[3 + a] * tk
-    winch[0], winch[1], winch[2] = length, speed, accel_out
-    return _forces(p, v, f, g, w, length, speed, rho)
+            p[n, a] = inputs[IN_KITE + a] + inputs[IN_KITE + 3 + a] * tk
+    outputs[OUT_LENGTH], outputs[OUT_REEL_SPEED], outputs[OUT_ACCELERATION] = \
+        length, speed, accel_out
+    return _forces(tether, length, speed, rho)
 
 
 def _catenary(horizontal: float, height: float, length: float, n: int,
               gravity: float) -> list[tuple[float, float]] | None:
     """Points (horizontal, height) 0 .. n of the static lumped-mass catenary, or None."""
     l_s = length / n
-    c_s = C0 / l_s
-    weight = MASS_PER_LENGTH * l_s * gravity
+    c_s = TETHER_STIFFNESS / l_s
+    weight = TETHER_MASS_PER_LENGTH * l_s * gravity
     chord = math.hypot(horizontal, height)
     if chord < 1e-9:
         return None
-    pull = max(C0 * (chord / length - 1.0), weight * n)
+    pull = max(TETHER_STIFFNESS * (chord / length - 1.0), weight * n)
     tension_h = pull * horizontal / chord
     tension_v = pull * height / chord - 0.5 * weight * (n - 1)
     for _ in range(50):
