@@ -36,6 +36,9 @@ need, sampled at the model's sample rate f_s:
   so a positive score means upset, and ``upset_flag = upset_score > 0``, as
   the role says. Before the first full window the score is 0 and the flag
   False; between sample instants both hold their last values.
+
+The threshold predictor's step is one numba kernel (cached on disk) on the
+role arrays; the SVM path keeps its vectorised numpy.
 """
 
 from __future__ import annotations
@@ -43,17 +46,24 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..common.parameters import Parameter, defaults
+from ..common.ports import Ports
 from .features import base_names, signal_features
 from .svm import INPUT_SIGNALS, WIND_SIGNALS, SvmModel, load_model, wind_w
 
 _GRID_TOL = 1e-6  # a time is on the sample grid when |t f_s - round(t f_s)| is below this
+# Positions in the role arrays (contract order, tests/test_monitor.py checks them).
+IN_WIND, IN_DIRECTION, IN_FORCE, IN_FORCE_SET = 0, 3, 5, 8
+OUT_FLAG, OUT_SCORE = 0, 1
+MARGIN, REFERENCE, FORCED_START, FORCED_STOP = range(4)  # the settings array
 
 
-class Monitor:
+class Monitor(Ports):
     """Upset predictor filling the ``monitor`` role (threshold or SVM, see module doc)."""
 
+    ROLE = "monitor"
     PARAMETERS = (
         Parameter("margin", 0.10, "1", "relative margin q above the tether force set point "
                   "(threshold predictor)"),
@@ -68,19 +78,17 @@ class Monitor:
     )
 
     def __init__(self) -> None:
+        super().__init__()
         for name, value in defaults(self.PARAMETERS).items():
             setattr(self, name, value)
-        for name in ("wind_O_x", "wind_O_y", "wind_O_z", "wind_direction", "a_z_tau",
-                     "tether_force_ground", "alpha", "path_error", "tether_force_set"):
-            setattr(self, name, 0.0)
-        self.upset_flag = False
-        self.upset_score = 0.0
         self._svm: SvmModel | None = None
 
     def initialize(self) -> None:
+        self._settings = np.array([self.margin, self.force_reference, self.forced_start,
+                                   self.forced_stop], dtype=float)
         if not self.model_path:
             self._svm = None
-            self._threshold()
+            _threshold(self.inputs, self.outputs, self._settings)
             return
         svm = load_model(self.model_path)
         self._signals = svm.used_signals()
@@ -88,6 +96,10 @@ class Monitor:
         if unknown:
             raise ValueError(f"model {self.model_path} needs signals the monitor does not "
                              f"have: {unknown}")
+        # each signal's position in [wind in W (3), inputs], the vector a sample is taken of
+        self._sources = np.array([WIND_SIGNALS.index(s) if s in WIND_SIGNALS
+                                  else len(WIND_SIGNALS) + self.input_index(INPUT_SIGNALS[s])
+                                  for s in self._signals])
         split = [f.split(".", 1) for f in svm.features]
         needed = {feat for _, feat in split}
         # only the base features the model selected are computed, for all used signals in
@@ -106,15 +118,14 @@ class Monitor:
         self._sample(svm)
 
     def step(self, t: float, h: float) -> None:
-        self._predict(t, h)
-        if self.forced_start <= t + h < self.forced_stop:
-            self.upset_flag = True
-
-    def _predict(self, t: float, h: float) -> None:
         if self._svm is None:
-            self._threshold()
+            _threshold_step(self.inputs, self.outputs, self._settings, t + h)
             return
-        rate = self._svm.sample_rate
+        self._predict(t, h, self._svm)
+        _force(self.outputs, self._settings, t + h)
+
+    def _predict(self, t: float, h: float, svm: SvmModel) -> None:
+        rate = svm.sample_rate
         if self._last is None:  # the initial sample belongs to the start time t
             start = t * rate
             self._last = round(start)
@@ -132,22 +143,16 @@ class Monitor:
                              f"({rate:g} Hz): the communication step must divide 1 / f_s")
         if k == self._last + 1:
             self._last = k
-            self._sample(self._svm)
-
-    def _threshold(self) -> None:
-        threshold = (1.0 + self.margin) * max(self.tether_force_set, self.force_reference)
-        self.upset_score = self.tether_force_ground / max(threshold, 1e-9) - 1.0
-        self.upset_flag = self.upset_score > 0.0
+            self._sample(svm)
 
     def _sample(self, svm: SvmModel) -> None:
         """Push the current inputs into the ring buffer; score the window once it is full."""
-        wind = dict(zip(WIND_SIGNALS, wind_w(self.wind_O_x, self.wind_O_y, self.wind_O_z,
-                                             self.wind_direction), strict=True))
+        x = self.inputs
+        values = np.concatenate((wind_w(x[IN_WIND], x[IN_WIND + 1], x[IN_WIND + 2],
+                                        x[IN_DIRECTION]), x))
         n = svm.window_len
         pos = self._count % n
-        for i, signal in enumerate(self._signals):
-            value = wind[signal] if signal in wind else getattr(self, INPUT_SIGNALS[signal])
-            self._buffer[i, pos] = self._buffer[i, pos + n] = float(value)
+        self._buffer[:, pos] = self._buffer[:, pos + n] = values[self._sources]
         self._count += 1
         if self._count < n:
             return
@@ -156,3 +161,27 @@ class Monitor:
         features = signal_features(window, svm.sample_rate, svm.taus, svm.f_high, self._base)
         self.upset_score = -float(svm.decision(features[self._rows, self._cols]))
         self.upset_flag = self.upset_score > 0.0
+
+
+@njit(cache=True)
+def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray) -> None:
+    """Threshold predictor: score F_t / ((1 + q) max(F_set, F_ref)) - 1, flag while positive."""
+    threshold = (1.0 + settings[MARGIN]) * max(inputs[IN_FORCE_SET], settings[REFERENCE])
+    score = inputs[IN_FORCE] / max(threshold, 1e-9) - 1.0
+    outputs[OUT_SCORE] = score
+    outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _force(outputs: np.ndarray, settings: np.ndarray, time: float) -> None:
+    """The flag forced on at ``time`` inside the scenario's window [start, stop)."""
+    if settings[FORCED_START] <= time < settings[FORCED_STOP]:
+        outputs[OUT_FLAG] = 1.0
+
+
+@njit(cache=True)
+def _threshold_step(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray,
+                    time: float) -> None:
+    """A step of the threshold predictor to ``time``, with the forced window."""
+    _threshold(inputs, outputs, settings)
+    _force(outputs, settings, time)
