@@ -128,7 +128,7 @@ class RigidBodyAircraft(Ports):
         for name, value in defaults(self.PARAMETERS).items():
             setattr(self, name, value)
         self._state = np.zeros(STATE_SIZE)
-        self._work = np.zeros((7, BODY_SIZE))
+        self._work = np.zeros((SURFACES + 1, BODY_SIZE))
         self.initialize()
 
     def initialize(self) -> None:
@@ -174,7 +174,8 @@ def _hold(inputs: np.ndarray, rho: float, gravity: float, work: np.ndarray) -> N
     for i in range(3):
         held[i] = inputs[IN_WIND + i]
         held[3 + i] = inputs[IN_TETHER_FORCE + i]
-        commands[i] = min(max(inputs[IN_COMMANDS + i], -LIMITS[i]), LIMITS[i])
+        commands[i] = min(max(inputs[IN_COMMANDS + i], -DEFLECTION_LIMITS[i]),
+                          DEFLECTION_LIMITS[i])
     held[5] += MASS * gravity
     held[6] = 0.5 * rho * AREA
     held[7] = 0.5 * rho * PROP_AREA * PROP_C
