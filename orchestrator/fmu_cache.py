@@ -32,6 +32,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.logging import addLoggerProxy
 
 _LIBC = ctypes.CDLL(None)
 _LIBC.calloc.restype = c_void_p
@@ -83,6 +84,11 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_LIBC.calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_LIBC.free)
+    if not (md.generationTool or "").startswith("PythonFMU"):
+        # FMI messages are printf formats with arguments, which a ctypes callback cannot
+        # read: fmpy's C proxy formats them first. pythonfmu passes its text as the
+        # format itself, so a '%' in it must not be formatted: no proxy there.
+        addLoggerProxy(ctypes.byref(callbacks))
     live.callbacks = callbacks  # the FMU keeps a pointer: keep it alive with the instance
     slave.instantiate(callbacks=callbacks, loggingOn=True)
     _LIVE[key] = live

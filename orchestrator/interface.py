@@ -244,7 +244,7 @@ def _bound_problems(file: str, role: str, name: str, value: float, fv: Any) -> l
 def _file_problems(scenario: Scenario, role: str, name: str, value: Any) -> list[Problem]:
     """A built-in's file parameter (``is_file``) must name an existing file when set."""
     spec = next((p for p in builtin_model_class(role).PARAMETERS if p.name == name), None)
-    if spec is None or not spec.is_file or not value:
+    if spec is None or not spec.is_file or not value or not isinstance(value, str):
         return []
     path = Path(value)
     if not path.is_absolute():

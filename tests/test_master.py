@@ -129,11 +129,18 @@ def test_nan_in_theta_stops_the_run_at_its_sample(fmu_dir: Path) -> None:
 
 
 def test_error_during_initialization_names_the_component(tmp_path: Path, fmu_dir: Path) -> None:
-    result = run_scenario("default", tmp_path, fmu_dir=fmu_dir,
-                          overrides=["components.wind.parameters.intensity=7"])
+    """The third-party monitor refuses a margin of -2 when it initialises."""
+    from cfmu import build_fmu, require_compiler
+    from test_third_party import MAPPING, MONITOR, _third_party_scenario
+
+    require_compiler()
+    path = _third_party_scenario(tmp_path, build_fmu(MONITOR, tmp_path / "c"), MAPPING)
+    result = run_scenario(path, tmp_path / "run", fmu_dir=fmu_dir,
+                          overrides=["components.monitor.parameters.margin_rel=-2.0"])
     assert result.summary["status"] == "error"
-    assert "component 'wind'" in result.summary["error"]
+    assert "component 'monitor'" in result.summary["error"]
     assert "fmi2ExitInitializationMode" in result.summary["error"]
+    assert "margin_rel must be > -1" in result.summary["error"]
 
 
 def test_run_with_bad_scenario_key_exits_non_zero(write_scenario, fmu_dir, capsys) -> None:
@@ -150,7 +157,7 @@ def test_an_fmu_runs_normally_after_its_initialization_failed(fmu_dir: Path) -> 
 
     clean = System(load_scenario("default", ["stop_time=1.0"]), fmu_dir).run(seed=5)
     broken = System(load_scenario("default", ["stop_time=1.0",
-                                              "components.wind.parameters.intensity=7"]),
+                                              "components.tether_winch.parameters.length0=5.0"]),
                     fmu_dir).run(seed=5)
     assert broken.summary["status"] == "error"
     gc.collect()

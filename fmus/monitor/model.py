@@ -66,12 +66,12 @@ class Monitor(Ports):
     ROLE = "monitor"
     PARAMETERS = (
         Parameter("margin", 0.10, "1", "relative margin q above the tether force set point "
-                  "(threshold predictor)"),
+                  "(threshold predictor)", minimum=0.0, maximum=100.0),
         Parameter("model_path", "", "", "SVM model file (model.json written by kiteguard "
-                  "train); empty: threshold predictor", "String"),
+                  "train); empty: threshold predictor", "String", is_file=True),
         Parameter("force_reference", 0.0, "N", "the threshold refers to max(F_set, this): the "
                   "traction set point gives the paper's F_t,set + q in every flight phase "
-                  "(0: the current set point)"),
+                  "(0: the current set point)", minimum=0.0, maximum=1e6),
         Parameter("forced_start", 0.0, "s", "the flag is forced on from this time ..."),
         Parameter("forced_stop", 0.0, "s", "... until this time (a scenario's time table for "
                   "the avoidance manoeuvre; start = stop: never)"),

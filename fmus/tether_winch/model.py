@@ -108,18 +108,22 @@ class ParticleTetherWinch(Ports):
 
     ROLE = "tether_winch"
     PARAMETERS = (
-        Parameter("length0", 100.0, "m", "initial unstretched tether length"),
+        Parameter("length0", 100.0, "m", "initial unstretched tether length",
+                  minimum=0.1, maximum=1e4),
         Parameter("segments", 5, "1", "tether segments n_s (n_s - 1 integrated particles)",
-                  "Integer"),
-        Parameter("drum_radius", DRUM_RADIUS, "m", "winch drum radius"),
+                  "Integer", minimum=2, maximum=100),
+        Parameter("drum_radius", DRUM_RADIUS, "m", "winch drum radius", minimum=0.01, maximum=2.0),
         Parameter("brake", False, "1", "drum held by its brake: the length stays fixed",
                   "Boolean"),
-        Parameter("rho", 1.225, "kg/m3", "air density (0 switches off the tether drag)"),
-        Parameter("gravity", 9.81, "m/s2", "gravitational acceleration (0: weightless tether)"),
+        Parameter("rho", 1.225, "kg/m3", "air density (0 switches off the tether drag)",
+                  minimum=0.0, maximum=2.0),
+        Parameter("gravity", 9.81, "m/s2", "gravitational acceleration (0: weightless tether)",
+                  minimum=0.0, maximum=30.0),
         Parameter("substeps", 1, "1", "minimum integration sub-steps per communication "
-                  "step (more are taken to stay within half the stability limit)", "Integer"),
+                  "step (more are taken to stay within half the stability limit)", "Integer",
+                  minimum=1, maximum=1000),
         Parameter("length_min", 10.0, "m", "shortest tether length accepted (the sub-steps "
-                  "needed grow as 1 / length)"),
+                  "needed grow as 1 / length)", minimum=0.01, maximum=1e4),
     )
 
     def __init__(self) -> None:

@@ -82,12 +82,16 @@ class WindModel(Ports):
 
     ROLE = "wind"
     PARAMETERS = (
-        Parameter("speed_ref", 9.8, "m/s", "mean wind speed at the reference height (shear W20)"),
-        Parameter("height_ref", 20.0 * FT, "m", "reference height of the shear profile (20 ft)"),
-        Parameter("roughness", 0.15 * FT, "m", "roughness length z0 (0.15 ft, category C)"),
-        Parameter("direction", 0.0, "rad", "direction the mean wind blows towards, from north"),
+        Parameter("speed_ref", 9.8, "m/s", "mean wind speed at the reference height (shear W20)",
+                  minimum=0.0, maximum=60.0),
+        Parameter("height_ref", 20.0 * FT, "m", "reference height of the shear profile (20 ft)",
+                  minimum=0.01, maximum=1000.0),
+        Parameter("roughness", 0.15 * FT, "m", "roughness length z0 (0.15 ft, category C)",
+                  minimum=0.0001, maximum=5.0),
+        Parameter("direction", 0.0, "rad", "direction the mean wind blows towards, from north",
+                  minimum=-7.0, maximum=7.0),
         Parameter("intensity", 2, "1", "turbulence: 0 none, 1 light, 2 moderate, 3 severe",
-                  "Integer"),
+                  "Integer", minimum=0, maximum=3),
     )
 
     def __init__(self) -> None:
