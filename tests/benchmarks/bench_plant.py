@@ -26,6 +26,7 @@ from plain_loop import best_of
 
 from kiteguard.fmus.monitor.model import Monitor
 from kiteguard.orchestrator.master import System
+from kiteguard.orchestrator.registry import builtin_model_class
 from kiteguard.orchestrator.scenario import load_scenario
 
 STOP = 150.0
@@ -63,12 +64,8 @@ def record(scenario: str, seed: int) -> dict[str, Trace]:
 
         return Recording
 
-    original = dict(plain_loop.MODELS)
-    plain_loop.MODELS.update({role: recording(role, original[role]) for role in PLANT})
-    try:
-        plain_loop.models_alone(scenario, STOP, seed)
-    finally:
-        plain_loop.MODELS.update(original)
+    plain_loop.models_alone(scenario, STOP, seed, {role: recording(role, builtin_model_class(role))
+                                                   for role in PLANT})
     return traces
 
 

@@ -19,12 +19,17 @@ from kiteguard.orchestrator.scenario import NOISE_CHANNELS, NOISE_RATE, load_sce
 from kiteguard.orchestrator.theta import theta_from_seed
 
 
-def models_alone(scenario_name: str, stop: float, seed: int = 0) -> dict[str, float]:
-    """Wall time (s) of each plain model's ``step`` over ``stop`` s of the scenario."""
+def models_alone(scenario_name: str, stop: float, seed: int = 0,
+                 classes: dict[str, type] | None = None) -> dict[str, float]:
+    """Wall time (s) of each plain model's ``step`` over ``stop`` s of the scenario.
+
+    ``classes`` replaces the built-in model class of a role (e.g. to record its inputs).
+    """
     scenario = load_scenario(scenario_name, [f"stop_time={stop}"])
     h = scenario.step_size
     roles = [r for r in scenario.order if r != "monitor"]
-    models = {role: builtin_model_class(role)() for role in roles}
+    classes = classes or {}
+    models = {role: classes.get(role, builtin_model_class(role))() for role in roles}
     columns = [f"noise.{c}" for c in NOISE_CHANNELS] + [
         f"{role}.{v['name']}" for role in roles for v in role_variables(role, "output")]
     where = {name: i for i, name in enumerate(columns)}
