@@ -44,18 +44,19 @@ from typing import Any
 
 import numpy as np
 
-RUPTURE_FORCE = 2000.0
-"""Upset threshold on the ground tether tension (N): the maximum allowable tether tension
-of 2 kN of Rapp & Schmehl, *Enhancing Resilience of Airborne Wind Energy Systems Through
-Upset Condition Avoidance*. A run with a sample strictly above it is an upset."""
+from kiteguard.fmus.common.vehicle import (
+    LAUNCH,
+    RETRACTION,
+    RUPTURE_FORCE,
+    TO_RETRACTION,
+    TO_TRACTION,
+    TRACTION,
+)
 
 REACTION_SHIFT = 0.2
 """Delta T_r (s) of the paper: a predictor must flag an upset at least this long before
 the first sample above :data:`RUPTURE_FORCE` to count as a warning (the reaction time the
 avoidance manoeuvre needs; also the segmentation's default)."""
-
-# Flight modes of the controller role contract (fmus/roles/controller.json).
-LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
 
 _TIME_TOL = 1e-9  # s: logged times are sums of steps, so 29.8 s may be logged as 29.8000...01
 _GROUND_MESSAGE = "below the ground"  # the built-in aircraft's words on ground contact
