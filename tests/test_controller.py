@@ -1,5 +1,6 @@
 """The pumping-cycle controller: its pieces against kinematics and the aircraft model, its state
-machine on hand-made inputs, and the closed loop through FMI (one cycle, the avoidance)."""
+machine on hand-made inputs, its outputs pinned on a recorded trace, and the closed loop through
+FMI (one cycle, the avoidance)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from controller_trace import OUTPUTS, SEGMENTS, TRACE, block_means, held, replay
 
 from kiteguard.fmus.aircraft.aero import AREA, CHORD, SPAN, coefficients
 from kiteguard.fmus.aircraft.model import euler_to_quat, rotation
@@ -351,6 +353,30 @@ def test_nominal_start_is_the_controllers_re_entry_waypoint(name: str) -> None:
     roll_pitch_yaw = rotation(*euler_to_quat(0.0, aircraft["pitch0"], aircraft["yaw0"]))
     nose = np.array(roll_pitch_yaw[0::3])  # x_B in O
     assert nose @ along > 0.9
+
+
+# -- pinned trace -----------------------------------------------------------------------------
+def test_the_recorded_inputs_give_the_pinned_outputs() -> None:
+    """Open loop, the inputs of the pinned trace give the pinned outputs to round-off (1e-7 of
+    each output's range), with the default parameters but those the segment sets: any changed
+    gain, sign or branch shows. The trace (written by ``python tests/controller_trace.py``)
+    covers every flight mode, a completed cycle, the avoidance and its end, and the launch."""
+    trace = np.load(TRACE)
+    replayed = []
+    for segment in SEGMENTS:
+        names, values = trace[f"{segment}_setting_names"], trace[f"{segment}_setting_values"]
+        settings = dict(zip(names.tolist(), values.tolist(), strict=True))
+        outputs = replay(settings, held(trace[f"{segment}_inputs"]),
+                         float(trace[f"{segment}_step"]))
+        expected = trace[f"{segment}_outputs"]
+        tolerance = 1e-7 * np.abs(expected).max(axis=0) + 1e-300
+        np.testing.assert_array_less(np.abs(block_means(outputs) - expected),
+                                     np.broadcast_to(tolerance, expected.shape), err_msg=segment)
+        replayed.append(outputs)
+    column = dict(zip(OUTPUTS, np.concatenate(replayed).T, strict=True))
+    assert set(column["flight_mode"]) == {0, 1, 2, 3, 4}
+    assert column["cycle_count"].max() == 1 and column["throttle_cmd"].max() == 1.0
+    assert column["tether_force_set"].min() < 20.0  # the avoidance set point (10 N)
 
 
 # -- closed loop through FMI -----------------------------------------------------------------
