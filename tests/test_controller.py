@@ -11,16 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from controller_trace import OUTPUTS, SEGMENTS, TRACE, block_means, held, replay
+from numba import njit
+from numba.core.runtime import _nrt_python, rtsys  # numba's switch of its allocation counts
 
 from kiteguard.fmus.aircraft.aero import AREA, CHORD, SPAN, coefficients
-from kiteguard.fmus.aircraft.model import euler_to_quat, rotation
-from kiteguard.fmus.controller.flight import (
-    INERTIA,
-    SURFACE_LIMITS,
-    allocate,
-    bank_angle,
-    body_rate_command,
-)
+from kiteguard.fmus.aircraft.model import JX, JXZ, JY, JZ, LIMITS, euler_to_quat, rotation
+from kiteguard.fmus.controller.flight import allocate, bank_angle, body_rate_command
 from kiteguard.fmus.controller.guidance import (
     angle_rates,
     course_and_path_angle,
@@ -31,23 +27,40 @@ from kiteguard.fmus.controller.guidance import (
 from kiteguard.fmus.controller.model import (
     RETRACTION,
     TO_RETRACTION,
+    TO_TRACTION,
     TRACTION,
+    Param,
     PumpingCycleController,
+    State,
+    advance,
+    check_retraction,
+    enter,
+    path_loop,
+    set_point,
+    waypoint,
 )
 from kiteguard.fmus.controller.path import path_w
-from kiteguard.fmus.controller.winch import WinchForceControl
+from kiteguard.fmus.controller.winch import torque
 from kiteguard.fmus.tether_winch.model import ACCEL_LIMIT, FRICTION
 from kiteguard.fmus.tether_winch.model import INERTIA as DRUM_INERTIA
 from kiteguard.orchestrator.master import RunResult, System
 from kiteguard.orchestrator.scenario import load_scenario
 
 A, B, PHI = 0.3, 0.6, math.radians(30.0)  # a lemniscate on the unit sphere
+INERTIA = np.array([[JX, 0.0, JXZ], [0.0, JY, 0.0], [JXZ, 0.0, JZ]])  # the aircraft's, in B
+SURFACE_LIMITS = np.array(LIMITS)
+
+
+def path(s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q(s), dq/ds and d2q/ds2 of the test lemniscate as arrays."""
+    q, t, t2 = path_w(s, A, B, PHI)
+    return np.array(q), np.array(t), np.array(t2)
 
 
 # -- guidance ---------------------------------------------------------------------------------
 def test_on_the_path_the_guidance_flies_along_the_tangent_with_the_path_curvature() -> None:
     s, r, speed = 0.7, 400.0, 30.0
-    q, t, t2 = path_w(s, A, B, PHI)
+    q, t, t2 = path(s)
     t_hat = t / np.linalg.norm(t)
     u, du, error = traction_direction(q * r, t_hat * speed, 0.0, q, t, t2, 0.1, 1.0)
     assert abs(error) < 1e-9
@@ -55,7 +68,7 @@ def test_on_the_path_the_guidance_flies_along_the_tangent_with_the_path_curvatur
     # feed-forward: d u / dt = v kappa, kappa the curvature of r q(s) (finite differences)
     ds = 1e-5
     def unit_tangent(x: float) -> np.ndarray:
-        tangent = path_w(x, A, B, PHI)[1]
+        tangent = path(x)[1]
         return tangent / np.linalg.norm(tangent)
     arc_rate = np.linalg.norm(t) * r  # m per unit s
     kappa = (unit_tangent(s + ds) - unit_tangent(s - ds)) / (2 * ds) / arc_rate
@@ -69,12 +82,12 @@ def test_on_the_path_the_guidance_flies_along_the_tangent_with_the_path_curvatur
 
 def test_right_of_the_path_the_error_is_positive_and_the_guidance_steers_left() -> None:
     s, r = 0.7, 400.0
-    q, t, _ = path_w(s, A, B, PHI)
+    q, t, _ = path(s)
     t_hat = t / np.linalg.norm(t)
     right = np.cross(-q, t_hat)
     offset = 0.02  # rad, 8 m
     p = (q * math.cos(offset) + right * math.sin(offset)) * r
-    u, _, error = traction_direction(p, t_hat * 30.0, 0.0, *path_w(s, A, B, PHI), 0.1, 1.0)
+    u, _, error = traction_direction(p, t_hat * 30.0, 0.0, *path(s), 0.1, 1.0)
     assert error == pytest.approx(offset * r, rel=1e-6)
     assert u @ right < 0.0  # back towards the path
     # intercept angle atan(delta / delta_0) in the tangential plane
@@ -83,11 +96,11 @@ def test_right_of_the_path_the_error_is_positive_and_the_guidance_steers_left() 
 
 def test_the_radial_velocity_wanted_is_the_reel_out_speed_and_none_while_reeling_in() -> None:
     s, r = 0.7, 400.0
-    q, t, _ = path_w(s, A, B, PHI)
+    q, t, _ = path(s)
     t_hat = t / np.linalg.norm(t)
-    u, _, _ = traction_direction(q * r, t_hat * 30.0, 5.0, *path_w(s, A, B, PHI), 0.1, 1.0)
+    u, _, _ = traction_direction(q * r, t_hat * 30.0, 5.0, *path(s), 0.1, 1.0)
     assert u @ q == pytest.approx(5.0 / math.hypot(30.0, 5.0), rel=1e-9)
-    u, _, _ = traction_direction(q * r, t_hat * 30.0, -8.0, *path_w(s, A, B, PHI), 0.1, 1.0)
+    u, _, _ = traction_direction(q * r, t_hat * 30.0, -8.0, *path(s), 0.1, 1.0)
     assert u @ q == pytest.approx(0.0, abs=1e-12)  # the tether, not the aircraft, comes in
 
 
@@ -114,7 +127,7 @@ def test_course_and_path_angle_rates_match_finite_differences() -> None:
 
 
 def test_wind_frame_is_downwind_left_up() -> None:
-    m = rotation_wo(math.pi / 2)  # wind towards the east
+    m = np.array(rotation_wo(math.pi / 2))  # wind towards the east
     np.testing.assert_allclose(m @ [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(m @ [0.0, 0.0, -1.0], [0.0, 0.0, 1.0], atol=1e-15)
     np.testing.assert_allclose(m @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-15)  # north: left
@@ -170,12 +183,15 @@ def test_saturated_allocation_reports_what_the_surfaces_can_do() -> None:
     assert achieved[0] < 60.0  # the shortfall is what pseudo-control hedging removes
 
 
-def _crosswind_controller() -> tuple[PumpingCycleController, np.ndarray, np.ndarray]:
+def _crosswind_controller(**parameters: float
+                          ) -> tuple[PumpingCycleController, np.ndarray, np.ndarray]:
     """A controller in traction, started on one step of crosswind flight at 30 m/s, with
     the unit vectors along the tether and across it (perpendicular to the velocity)."""
     c = PumpingCycleController()
     c.airspeed, c.tether_length, c.tether_force_ground = 30.0, 500.0, 1600.0
     c.initial_mode = TRACTION
+    for name, value in parameters.items():
+        setattr(c, name, value)
     c.initialize()
     p = np.array([-380.0, -100.0, -300.0])  # downwind is -x_O (wind towards north = 0)
     radial = p / np.linalg.norm(p)
@@ -204,8 +220,7 @@ def test_the_body_does_not_follow_a_fast_swing_along_the_tether() -> None:
     so the angle of attack can swing with the tether's axial mode and the lift damps it;
     the acceleration across the tether passes unchanged."""
     c, radial, across = _crosswind_controller()
-    unfiltered = copy.deepcopy(c)
-    unfiltered.accel_bandwidth = math.inf
+    unfiltered, _, _ = _crosswind_controller(accel_bandwidth=math.inf)
     response = {}
     for name, controller in (("filtered", c), ("unfiltered", unfiltered)):
         for push, direction in (("along", radial), ("across", across)):
@@ -223,65 +238,91 @@ def test_the_body_does_not_follow_a_fast_swing_along_the_tether() -> None:
 
 def test_airspeed_reserve_slows_the_reel_out_only_where_the_turn_needs_more_lift() -> None:
     c, _, _ = _crosswind_controller()
-    c.tether_force_set = c.force_set_traction
-    chi, gamma = course_and_path_angle(c._v)
-    c._path_loop(0.01, 0.0, 0.0, chi, gamma)  # straight on: lift to spare
-    assert c._accel_max == math.inf
-    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # a turn C_L(alpha_max) cannot carry at 1.6 kN
-    assert c._accel_max < 0.0
-    c.airspeed_reserve_gain = 0.0
-    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # switched off
-    assert c._accel_max == math.inf
-    c.airspeed_reserve_gain = 1.0
-    c.tether_force_ground = 1.11 * c.tether_force_set
-    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # not 10 % above the set point: tension first
-    assert c._accel_max == math.inf
-    c.tether_force_ground = c.tether_force_set
+    c.state[State.force_set] = c.force_set_traction
+    chi, gamma = course_and_path_angle((c.velocity_O_x, c.velocity_O_y, c.velocity_O_z))
+
+    def ceiling(nu_chi: float) -> float:
+        """The path loop's ceiling on the reel-out acceleration for this course-rate command."""
+        return path_loop(c.params, c.inputs, c.state, 0.01, nu_chi, 0.0, chi, gamma)[2]
+
+    assert ceiling(0.0) == math.inf  # straight on: lift to spare
+    assert ceiling(1.0) < 0.0  # a turn C_L(alpha_max) cannot carry at 1.6 kN
+    c.params[Param.airspeed_reserve_gain] = 0.0
+    assert ceiling(1.0) == math.inf  # switched off
+    c.params[Param.airspeed_reserve_gain] = 1.0
+    c.tether_force_ground = 1.11 * c.state[State.force_set]
+    assert ceiling(1.0) == math.inf  # not 10 % above the set point: tension first
+    c.tether_force_ground = c.state[State.force_set]
     c.upset_flag = True
-    c._set_point(0.01)
-    c._path_loop(0.01, 1.0, 0.0, chi, gamma)  # not while avoiding an upset
-    assert c._accel_max == math.inf
+    set_point(c.params, c.inputs, c.state, 0.01)
+    assert ceiling(1.0) == math.inf  # not while avoiding an upset
+
+
+@njit
+def _steps(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np.ndarray,
+           n: int) -> None:
+    for _ in range(n):
+        advance(params, inputs, state, outputs, 0.01)
+
+
+def test_a_step_allocates_nothing() -> None:
+    """The compiled step works in place on the model's arrays: ten steps in one compiled call
+    allocate no more than one (numba's allocation counts; passing the arrays in allocates)."""
+    c, _, _ = _crosswind_controller()
+    enabled = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    try:
+        counts = []
+        for n in (1, 10):
+            before = rtsys.get_allocation_stats().alloc
+            _steps(c.params, c.inputs, c.state, c.outputs, n)
+            counts.append(rtsys.get_allocation_stats().alloc - before)
+        assert counts[1] == counts[0]
+    finally:
+        if not enabled:
+            _nrt_python.memsys_disable_stats()
 
 
 # -- winch ------------------------------------------------------------------------------------
+GAINS = (0.03, 0.01, 400.0, 0.1)  # winch kp, ki, torque limit, drum radius
+
+
 def test_winch_compensates_the_load_and_bounds_the_acceleration() -> None:
-    r = 0.1
-    winch = WinchForceControl(kp=0.03, ki=0.01, torque_limit=400.0, drum_radius=r)
+    r = GAINS[3]
     # on the set point: only the load and friction compensation, the drum does not accelerate
-    tau = winch.torque(0.01, 1600.0, 1600.0, 4.0, -5.0)
+    tau, integral = torque(0.0, 0.01, 1600.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)
     assert tau == pytest.approx(-r * 1600.0 + FRICTION * 4.0 / r)
     # a large error: the PI part is held at the torque of the acceleration limit
-    tau = winch.torque(0.01, 3000.0, 1600.0, 4.0, -5.0)
+    tau, integral = torque(integral, 0.01, 3000.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)
     pi = tau + r * 3000.0 - FRICTION * 4.0 / r
     assert pi == pytest.approx(DRUM_INERTIA * ACCEL_LIMIT / r)
-    integral = winch.integral
-    winch.torque(0.01, 3000.0, 1600.0, 4.0, -5.0)
-    assert winch.integral == integral  # anti-windup: frozen while bounded
+    _, advanced = torque(integral, 0.01, 3000.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)
+    assert advanced == integral  # anti-windup: frozen while bounded
 
 
 def test_winch_reel_speed_floor_stops_reeling_in() -> None:
-    winch = WinchForceControl(kp=0.03, ki=0.01, torque_limit=400.0, drum_radius=0.1)
     # tension far below the set point would reel in; at the floor the drum accelerates out
-    tau = winch.torque(0.01, 100.0, 1600.0, -6.0, -5.0)
+    tau, _ = torque(0.0, 0.01, 100.0, 1600.0, -6.0, -5.0, math.inf, *GAINS)
     pi = tau + 0.1 * 100.0 - FRICTION * -6.0 / 0.1
     assert pi > 0.0
 
 
 def test_winch_acceleration_ceiling_slows_the_reel_out_and_the_floor_still_wins() -> None:
     r = 0.1
-    winch = WinchForceControl(kp=0.1, ki=0.03, torque_limit=400.0, drum_radius=r)
 
-    def pi_part(force: float, speed: float, floor: float, ceiling: float) -> float:
-        tau = winch.torque(0.01, force, 1600.0, speed, floor, ceiling)
-        return tau + r * force - FRICTION * speed / r
+    def pi_part(integral: float, force: float, speed: float, floor: float, ceiling: float
+                ) -> tuple[float, float]:
+        tau, integral = torque(integral, 0.01, force, 1600.0, speed, floor, ceiling, 0.1, 0.03,
+                               400.0, r)
+        return tau + r * force - FRICTION * speed / r, integral
 
     # tension above the set point asks for reel-out acceleration; the ceiling turns it round
-    assert pi_part(1700.0, 6.0, -5.0, math.inf) > 0.0
-    winch.reset()
-    assert pi_part(1700.0, 6.0, -5.0, -2.0) == pytest.approx(DRUM_INERTIA * -2.0 / r)
-    assert winch.integral == 0.0  # anti-windup: frozen at the ceiling
+    assert pi_part(0.0, 1700.0, 6.0, -5.0, math.inf)[0] > 0.0
+    pi, integral = pi_part(0.0, 1700.0, 6.0, -5.0, -2.0)
+    assert pi == pytest.approx(DRUM_INERTIA * -2.0 / r)
+    assert integral == 0.0  # anti-windup: frozen at the ceiling
     # at the reel-speed floor the floor's speed loop wins over the ceiling
-    assert pi_part(1700.0, -6.0, -5.0, -2.0) > 0.0
+    assert pi_part(integral, 1700.0, -6.0, -5.0, -2.0)[0] > 0.0
 
 
 # -- state machine ----------------------------------------------------------------------------
@@ -290,45 +331,61 @@ def test_retraction_is_triggered_at_the_turn_point_when_the_next_half_eight_woul
     c = PumpingCycleController()
     c.tether_length_max = 750.0
     c.initialize()
-    c.flight_mode = TRACTION
-    c._p[:] = (400.0, 0.0, -300.0)
+    c.state[State.mode] = TRACTION
+    c.position_O_x, c.position_O_y, c.position_O_z = 400.0, 0.0, -300.0
     point = math.pi / 2 if c.path_direction > 0 else 1.5 * math.pi
     before, after = point - 0.01 * c.path_direction, point + 0.01 * c.path_direction
 
     def cross(length: float) -> None:
-        c.tether_length, c.path_s = length, after
-        c._check_retraction(before)
+        c.tether_length, c.state[State.path_s] = length, after
+        check_retraction(c.params, c.inputs, c.state, before)
 
     cross(600.0)  # first pass: nothing to predict from
-    assert c.flight_mode == TRACTION
-    c.path_s = 0.0
-    c._check_retraction(6.0)  # away from the turn points: nothing happens
-    assert c.flight_mode == TRACTION
+    assert c.state[State.mode] == TRACTION
+    c.state[State.path_s] = 0.0
+    check_retraction(c.params, c.inputs, c.state, 6.0)  # away from the turn points: nothing
+    assert c.state[State.mode] == TRACTION
     cross(700.0)  # 700 + the last increment of 100 m >= 750 m
-    assert c.flight_mode == RETRACTION and c._trigger_s == point
+    assert c.state[State.mode] == RETRACTION and c.state[State.trigger_s] == point
 
 
 def test_length_limit_between_the_turn_points_waits_for_the_next_one() -> None:
     c = PumpingCycleController()
     c.initialize()
-    c.flight_mode, c.tether_length, c.path_s = TRACTION, c.tether_length_max + 1.0, 0.3
-    c._check_retraction(0.31)
-    assert c.flight_mode == TO_RETRACTION
+    c.state[State.mode], c.state[State.path_s] = TRACTION, 0.3
+    c.tether_length = c.tether_length_max + 1.0
+    check_retraction(c.params, c.inputs, c.state, 0.31)
+    assert c.state[State.mode] == TO_RETRACTION
 
 
 def test_off_the_path_the_tether_length_limit_starts_the_retraction_where_the_aircraft_is(
 ) -> None:
     c = PumpingCycleController()
     c.initialize()
-    c._p[:] = (-700.0, -150.0, -400.0)
-    c.flight_mode, c.path_s = TO_RETRACTION, 1.9  # past the limit, never reaching pi/2
+    position = (-700.0, -150.0, -400.0)
+    c.position_O_x, c.position_O_y, c.position_O_z = position
+    c.state[State.mode], c.state[State.path_s] = TO_RETRACTION, 1.9  # never reaching pi/2
     c.tether_length = c.tether_length_limit - 1.0
-    c._check_retraction(1.9)
-    assert c.flight_mode == TO_RETRACTION
+    check_retraction(c.params, c.inputs, c.state, 1.9)
+    assert c.state[State.mode] == TO_RETRACTION
     c.tether_length = c.tether_length_limit
-    c._check_retraction(1.9)
-    assert c.flight_mode == RETRACTION and c._trigger_s == math.pi / 2
-    np.testing.assert_allclose(c._line_start, c._p)  # the glide path starts where it is
+    check_retraction(c.params, c.inputs, c.state, 1.9)
+    assert c.state[State.mode] == RETRACTION and c.state[State.trigger_s] == math.pi / 2
+    start = c.state[State.line_start:State.line_start + 3]
+    np.testing.assert_allclose(start, position)  # the glide path starts where the aircraft is
+
+
+def test_the_transition_restarts_the_path_rotation_at_the_re_entry_point_and_counts_the_cycle(
+) -> None:
+    c = PumpingCycleController()
+    c.initialize()
+    c.state[State.mode], c.state[State.phi_r] = RETRACTION, c.phi_set
+    c.state[State.trigger_s] = 1.5 * math.pi
+    enter(c.params, c.inputs, c.state, TO_TRACTION)
+    assert c.state[State.phi_r] == c.phi_0 and c.state[State.path_s] == 1.5 * math.pi
+    assert c.state[State.cycles] == 1
+    enter(c.params, c.inputs, c.state, TO_TRACTION)  # not after a retraction: no cycle
+    assert c.state[State.cycles] == 1
 
 
 @pytest.mark.parametrize("name", ["nominal", "endurance", "default"])
@@ -339,15 +396,17 @@ def test_nominal_start_is_the_controllers_re_entry_waypoint(name: str) -> None:
     aircraft = scenario.components["aircraft"].parameters
     c = PumpingCycleController()
     c.initialize()
-    waypoint = c._waypoint_o()
+    trigger_s = c.state[State.trigger_s]
+    re_entry = np.array(waypoint(c.params, trigger_s))
     start = np.array([aircraft[f"position0_O_{a}"] for a in "xyz"])
-    np.testing.assert_allclose(start, waypoint, atol=1e-3)
+    np.testing.assert_allclose(start, re_entry, atol=1e-3)
     assert scenario.components["tether_winch"].parameters["length0"] == pytest.approx(
-        np.linalg.norm(waypoint), abs=1e-3)
+        np.linalg.norm(re_entry), abs=1e-3)
     # flying along the path in its direction of travel
     r = c.tether_length_min
-    _, t, _ = path_w(c._trigger_s, c.path_height / r, c.path_width / r, c.phi_0)
-    along = c.path_direction * rotation_wo(c.wind_direction).T @ (t / np.linalg.norm(t))
+    t = np.array(path_w(trigger_s, c.path_height / r, c.path_width / r, c.phi_0)[1])
+    along = c.path_direction * np.array(rotation_wo(c.wind_direction)).T @ (
+        t / np.linalg.norm(t))
     velocity = np.array([aircraft[f"velocity0_O_{a}"] for a in "xyz"])
     np.testing.assert_allclose(velocity / np.linalg.norm(velocity), along, atol=1e-4)
     roll_pitch_yaw = rotation(*euler_to_quat(0.0, aircraft["pitch0"], aircraft["yaw0"]))
@@ -448,5 +507,6 @@ def test_launch_flies_to_the_re_entry_waypoint_under_power(fmu_dir: Path) -> Non
     c.initialize()
     arrival = np.argmax(modes == 4)
     position = np.array([run.signal(f"aircraft.position_O_{a}")[arrival] for a in "xyz"])
-    assert np.linalg.norm(position - c._waypoint_o()) < 30.0  # 256 m away at the start
+    re_entry = np.array(waypoint(c.params, c.state[State.trigger_s]))
+    assert np.linalg.norm(position - re_entry) < 30.0  # 256 m away at the start
     assert run.summary["min_airspeed_m_s"] > 15.0

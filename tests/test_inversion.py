@@ -43,7 +43,7 @@ def test_coordinated_turn_bank_is_atan_of_v_chi_dot_over_g() -> None:
 def test_set_point_tether_force_in_k() -> None:
     """Flying north level at 45 deg elevation north of the station: the tether pulls back
     and down by F / sqrt 2 each, none sideways."""
-    m = rotation_ko(0.7, -0.2)
+    m = np.array(rotation_ko(0.7, -0.2))
     np.testing.assert_allclose(m @ m.T, np.eye(3), atol=1e-15)
     f = tether_force_set_k(np.array([100.0, 0.0, -100.0]), 0.0, 0.0, 1600.0)
     np.testing.assert_allclose(f, [-1600 / math.sqrt(2), 0.0, 1600 / math.sqrt(2)], atol=1e-9)

@@ -8,16 +8,23 @@ import numpy as np
 import pytest
 
 from kiteguard.fmus.controller.path import (
-    PathRotation,
+    FREEZE,
     closest_s,
     elevation_gap,
     lemniscate,
     path_w,
+    rotate,
     rotation_wp,
 )
 
 A, B = 0.35, 0.6  # rad: the lemniscate shape parameters (angles on the unit sphere)
 S = np.linspace(0.0, 2.0 * math.pi, 37)
+
+
+def path(s: float, phi_r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q(s), dq/ds and d2q/ds2 as arrays."""
+    q, tangent, curvature = path_w(s, A, B, phi_r)
+    return np.array(q), np.array(tangent), np.array(curvature)
 
 
 def test_first_derivatives_equal_the_closed_forms() -> None:
@@ -40,9 +47,9 @@ def test_second_derivatives_and_tangents_match_finite_differences() -> None:
         _, _, _, _, lam2, phi2 = lemniscate(s, A, B)
         assert lam2 == pytest.approx((lam1p - lam1m) / (2 * h), abs=1e-8)
         assert phi2 == pytest.approx((phi1p - phi1m) / (2 * h), abs=1e-8)
-        q_plus, t_plus, _ = path_w(s + h, A, B, 0.5)
-        q_minus, t_minus, _ = path_w(s - h, A, B, 0.5)
-        q, tangent, curvature = path_w(s, A, B, 0.5)
+        q_plus, t_plus, _ = path(s + h, 0.5)
+        q_minus, t_minus, _ = path(s - h, 0.5)
+        q, tangent, curvature = path(s, 0.5)
         np.testing.assert_allclose(tangent, (q_plus - q_minus) / (2 * h), atol=1e-9)
         np.testing.assert_allclose(curvature, (t_plus - t_minus) / (2 * h), atol=1e-8)
         assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-15)
@@ -57,7 +64,7 @@ def test_figure_of_eight_shape_and_rotation() -> None:
     phi_r = math.radians(30.0)
     centre, _, _ = path_w(0.0, A, B, phi_r)
     assert math.asin(centre[2]) == pytest.approx(phi_r)
-    m = rotation_wp(phi_r)
+    m = np.array(rotation_wp(phi_r))
     np.testing.assert_allclose(m @ m.T, np.eye(3), atol=1e-15)
     assert np.linalg.det(m) == pytest.approx(1.0)
 
@@ -68,7 +75,7 @@ def test_newton_finds_the_closest_point_of_a_brute_force_search() -> None:
     grid = np.linspace(0.0, 2.0 * math.pi, 20001)
     points = np.array([path_w(s, A, B, phi_r)[0] for s in grid])
     for s_true in rng.uniform(0.0, 2.0 * math.pi, 20):
-        q, tangent, _ = path_w(s_true, A, B, phi_r)
+        q, tangent, _ = path(s_true, phi_r)
         normal = np.cross(q, tangent / np.linalg.norm(tangent))
         aircraft = q + 0.02 * rng.standard_normal() * normal  # about 1 deg off, sideways
         s, used = closest_s(aircraft, s_true + 0.15, A, B, phi_r)
@@ -89,15 +96,14 @@ def test_elevation_gap_is_the_difference_of_elevations() -> None:
 
 
 def test_path_rotation_is_a_first_order_filter_frozen_by_the_gap() -> None:
-    rotation = PathRotation(math.radians(75.0), math.radians(30.0), omega_0r=0.05)
-    dt, t = 0.01, 0.0
+    """From phi_0 = 75 deg to phi_set = 30 deg at 0.05 rad/s (the controller restarts it at
+    phi_0 in each transition, tests/test_controller.py)."""
+    phi_r, phi_set, dt, t = math.radians(75.0), math.radians(30.0), 0.01, 0.0
     for _ in range(2000):
-        rotation.step(dt, gap=0.0)
+        phi_r = rotate(phi_r, dt, 0.0, phi_set, 0.05)
         t += dt
     expected = math.radians(30.0) + math.radians(45.0) * math.exp(-0.05 * t)
-    assert rotation.phi_r == pytest.approx(expected, rel=1e-12)
-    held = rotation.phi_r
-    assert rotation.step(dt, gap=math.radians(1.5)) == held  # aircraft 1.5 deg above: frozen
-    assert rotation.step(dt, gap=math.radians(-5.0)) < held  # below the target: rotates on
-    rotation.reset()
-    assert rotation.phi_r == math.radians(75.0)
+    assert phi_r == pytest.approx(expected, rel=1e-12)
+    assert FREEZE == pytest.approx(math.radians(1.0))
+    assert rotate(phi_r, dt, math.radians(1.5), phi_set, 0.05) == phi_r  # 1.5 deg above: frozen
+    assert rotate(phi_r, dt, math.radians(-5.0), phi_set, 0.05) < phi_r  # below: rotates on

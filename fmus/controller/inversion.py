@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from ..aircraft.aero import AREA, coefficients
+from .numerics import Mat, Vec, mat_vec, scale, unit
 
 G = 9.81  # m/s2
 ALPHA_MIN, ALPHA_MAX = math.radians(-6.0), math.radians(9.0)  # rad, validity of the aero fit
@@ -32,22 +32,21 @@ BISECTION_TOLERANCE = 1e-12  # rad
 
 
 @njit(cache=True)
-def rotation_ko(chi: float, gamma: float) -> np.ndarray:
+def rotation_ko(chi: float, gamma: float) -> Mat:
     """M_KO: from O (north-east-down) to the kinematic frame K of course chi, path angle gamma."""
     cc, sc, cg, sg = math.cos(chi), math.sin(chi), math.cos(gamma), math.sin(gamma)
-    return np.array([[cc * cg, sc * cg, -sg], [-sc, cc, 0.0], [cc * sg, sc * sg, cg]])
+    return ((cc * cg, sc * cg, -sg), (-sc, cc, 0.0), (cc * sg, sc * sg, cg))
 
 
 @njit(cache=True)
-def tether_force_set_k(position_o: np.ndarray, chi: float, gamma: float,
-                       force_set: float) -> np.ndarray:
+def tether_force_set_k(position_o: Vec, chi: float, gamma: float, force_set: float) -> Vec:
     """Tether force on the aircraft in K if its tension were the set point (paper Eq. ftxyz)."""
-    return -rotation_ko(chi, gamma) @ (position_o / np.linalg.norm(position_o)) * force_set
+    return scale(-force_set, mat_vec(rotation_ko(chi, gamma), unit(position_o)))
 
 
 @njit(cache=True)
 def bank_and_lift(nu_chi: float, nu_gamma: float, v_k: float, chi: float, gamma: float,
-                  position_o: np.ndarray, force_set: float, airspeed: float, mass: float,
+                  position_o: Vec, force_set: float, airspeed: float, mass: float,
                   rho: float, bank_limit: float) -> tuple[float, float]:
     """(mu_set, C_L,set) of paper Eqs. bank_set and alpha_set; |mu_set| <= ``bank_limit``."""
     _, f_ty, f_tz = tether_force_set_k(position_o, chi, gamma, force_set)
@@ -60,7 +59,7 @@ def bank_and_lift(nu_chi: float, nu_gamma: float, v_k: float, chi: float, gamma:
 
 @njit(cache=True)
 def force_within_lift(nu_chi: float, nu_gamma: float, v_k: float, chi: float, gamma: float,
-                      position_o: np.ndarray, force_set: float, airspeed: float, mass: float,
+                      position_o: Vec, force_set: float, airspeed: float, mass: float,
                       rho: float, lift_max: float) -> float:
     """Largest tension <= ``force_set`` whose inversion needs C_L <= ``lift_max``.
 

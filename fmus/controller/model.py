@@ -4,73 +4,53 @@ Cascade, outer to inner, each loop several times faster than the one around it:
 
 1. State machine: 0 launch (propeller on, straight line to the re-entry
    waypoint), 4 transition to traction (the figure of eight rotated from
-   phi_0 down to phi_set with bandwidth omega_0r, frozen while the aircraft
-   is more than 1 deg above the target, :class:`.path.PathRotation`; the
-   force set point rises with the rotation, from the retraction to the
-   traction value, and the mode counts as traction, 1, once
-   ``transition_end`` of the rotation is done), 1 traction, 2 transition to
-   retraction (the tether length limit was reached between the trigger
-   points: wait for the next), 3 retraction (straight glide path from the
-   trigger point to the re-entry waypoint at phi_0 and the minimum length,
-   winch reeling in at the retraction force; it ends at the waypoint or at the
-   minimum tether length, whichever comes first). Retraction is triggered at
-   s = pi/2 or 3 pi/2 once the tether is at its maximum length or would
-   overrun it by the increment of the previous half figure of eight (paper);
-   an aircraft blown off the path that never reaches those points is brought
-   back by retracting where it is once the tether reaches
-   ``tether_length_limit``.
-   ``cycle_count`` rises at each end of retraction.
-2. Guidance (:mod:`.guidance`) -> course and path-angle rate pseudo-controls.
-3. Path loop (:mod:`.inversion`): bank and angle of attack from the tether force
-   **set point** (paper Eqs. bank_set, alpha_set). When the wing cannot give the
-   tension and the commanded turn together within the C_L of
-   ``lift_priority_alpha``, the tension gives way (lift priority for the path).
-   In traction the flight loop asks for (1 + margin) F_set while the winch
-   regulates F_set; the margin adapts slowly (integral of alpha_set -
-   ``alpha_traction``) so that on average the wing keeps a lift reserve for the
-   turns and the winch, not the angle of attack, sets the reel-out speed (the
-   two force loops would otherwise leave the reel speed undetermined). A ground
-   tension above F_set lowers the force asked of the wing by
-   ``force_excess_gain`` times the excess: the winch's +-5 m/s2 cannot reverse a
-   reel-in quickly enough for the dives through the middle of the figure, the
-   angle of attack can. The airspeed enters through a 2 rad/s low-pass, so the
-   inversion does not cancel the wing's force-speed damping of the tether's
-   axial mode (about 1 Hz). Where the wing needs more lift than C_L(alpha_max)
-   gives (a tight turn at the set-point tension), the winch is told to slow
-   the reel-out in proportion to the airspeed missing (airspeed reserve):
-   more airspeed, not less tension, is what lets the wing turn. (Lowering the
-   winch set point instead reels out faster, which takes airspeed away.) The
-   reserve yields once the tension is 10 % above F_set: tension before path.
-   Retraction uses the measured force.
+   phi_0 down to phi_set, :func:`.path.rotate`, the force set point rising
+   with it; it counts as traction once ``transition_end`` of the rotation is
+   done), 1 traction, 2 transition to retraction (the tether passed
+   ``tether_length_max`` between the trigger points: wait for the next), 3
+   retraction (straight glide path from the trigger point to the re-entry
+   waypoint at phi_0 and the minimum length; it ends there or at the minimum
+   tether length). Retraction starts at s = pi/2 or 3 pi/2 once the tether is
+   at its maximum length or would overrun it by the increment of the previous
+   half figure of eight, or wherever the aircraft is once the tether reaches
+   ``tether_length_limit``. ``cycle_count`` rises at each end of retraction.
+2. Guidance (:mod:`.guidance`): course and path-angle rate pseudo-controls.
+3. Path loop (:mod:`.inversion`): bank angle and angle of attack from the
+   tether-force set point, the tension giving way to the turn beyond the C_L
+   of ``lift_priority_alpha``. In traction the wing is asked for (1 + margin)
+   F_set less a share of any excess of the ground tension, the margin adapting
+   to a mean angle of attack, and where the turn needs more lift than
+   C_L(alpha_max) gives, the winch's reel-out acceleration is capped (airspeed
+   reserve); retraction uses the measured force.
 4. Attitude and rate loops (:mod:`.flight`): NDI with pseudo-control hedging;
    the rotation of the airspeed vector comes from the measured acceleration,
-   whose part along the tether passes a 2 rad/s low-pass: on the tether's
-   axial mode the aircraft swings along the tether, nearly along its lift,
-   and if the body followed that swing the angle of attack would stay put
-   and the lift could not damp it (the mode then rang at +-400 N).
+   its along-tether part low-passed.
 5. Winch (:mod:`.winch`): PI on the ground force error with load feed-forward,
-   acceleration bound, the airspeed reserve's acceleration ceiling and a
-   reel-speed floor per phase (traction -5 m/s, transition -8 m/s, no reeling
-   in below ``tether_length_floor``).
+   acceleration bound and a reel-speed floor per phase.
 
 Avoidance (paper step C): while ``upset_flag`` is set, F_set drops to
-``force_set_avoidance`` (shaped with ``avoidance_bandwidth``); it returns to
-the phase's set point once the flag is clear and F_ground <= ``avoidance_exit_force``.
-The paper exits at 1.2 x 10 N; a hanging tether of several hundred metres
-alone keeps the ground tension above that (0.0046 kg/m x 800 m x g = 36 N), so
-the exit is a parameter, 60 N by default.
+``force_set_avoidance``; it returns to the phase's set point once the flag is
+clear and the ground tension is at or below ``avoidance_exit_force``.
+
+A step is one compiled call, :func:`advance`, on float64 arrays allocated
+once: the parameters (packed by ``initialize``), the state (:class:`State`)
+and the role's inputs and outputs.
 """
 
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numpy as np
+from numba import njit
 
 from ..aircraft.model import MASS
 from ..common.parameters import Parameter, defaults
+from ..common.ports import Ports
+from ..common.roles import role_variables
 from ..tether_winch.model import SPEED_MIN
-from .flight import ReferenceModel, allocate, bank_angle, body_rate_command
+from .flight import allocate, bank_angle, body_rate_command, reference_model
 from .guidance import (
     angle_rates,
     course_and_path_angle,
@@ -87,22 +67,66 @@ from .inversion import (
     force_within_lift,
     lift_coefficient,
 )
-from .path import PathRotation, closest_s, elevation_gap, path_w
-from .winch import WinchForceControl
+from .numerics import (
+    Vec,
+    add,
+    clip,
+    divide,
+    dot,
+    follow,
+    load,
+    mat_t_vec,
+    mat_vec,
+    norm,
+    scale,
+    store,
+    sub,
+    unit,
+)
+from .path import closest_s, elevation_gap, path_w, rotate
+from .winch import torque
 
 LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
 TRIGGER_POINTS = (0.5 * math.pi, 1.5 * math.pi)
 DEG = math.pi / 180.0
 
 
-def follow(value: float, target: float, bandwidth: float, h: float) -> float:
-    """One step h of the first-order filter of ``bandwidth`` (rad/s) from value to target."""
-    return value + (1.0 - math.exp(-bandwidth * h)) * (target - value)
+class State(IntEnum):
+    """Entries of the controller's state vector (a 3-vector takes three from its start)."""
+
+    started = 0  # 1 once the first step has entered the initial mode
+    mode = 1  # flight mode
+    cycles = 2  # completed pumping cycles
+    path_s = 3  # s of the closest path point (the warm start of the next search)
+    trigger_s = 4  # trigger point of the last retraction, where the path is re-entered
+    last_trigger_length = 5  # tether length at the last trigger-point crossing (nan: none)
+    phi_r = 6  # path elevation
+    force_set = 7  # shaped tether-force set point
+    avoiding = 8  # 1 while the avoidance set point is on
+    margin = 9  # traction force margin
+    airspeed = 10  # low-passed airspeed of the inversion
+    a_radial = 11  # low-passed along-tether acceleration
+    mu_ref = 12  # bank reference model: value, rate
+    mu_rate = 13
+    alpha_ref = 14  # angle-of-attack reference model: value, rate
+    alpha_rate = 15
+    integral = 16  # winch PI integral
+    hedge = 17  # 3: angular acceleration the surfaces could not give (B)
+    line_start = 20  # 3: glide path of the launch or retraction (O)
+    line_end = 23  # 3
 
 
-class PumpingCycleController:
-    """Controller filling the ``controller`` role (see the module docstring)."""
+STATE_SIZE = 26
 
+
+class PumpingCycleController(Ports):
+    """Controller filling the ``controller`` role (see the module docstring).
+
+    ``params`` holds the parameters in ``PARAMETERS`` order, packed by
+    :meth:`initialize`; ``state`` the entries of :class:`State`.
+    """
+
+    ROLE = "controller"
     PARAMETERS = (
         Parameter("wind_direction", 0.0, "rad", "mean wind direction the path is aligned with "
                   "(towards, clockwise from north)"),
@@ -190,247 +214,313 @@ class PumpingCycleController:
                   "to traction)", "Integer"),
     )
 
+
     def __init__(self) -> None:
+        super().__init__()
         for name, value in defaults(self.PARAMETERS).items():
             setattr(self, name, value)
-        for name in ("position_O_x", "position_O_y", "position_O_z", "velocity_O_x",
-                     "velocity_O_y", "velocity_O_z", "accel_O_x", "accel_O_y", "accel_O_z",
-                     "quat_x", "quat_y", "quat_z",
-                     "omega_B_x", "omega_B_y", "omega_B_z", "alpha", "beta", "wind_O_x",
-                     "wind_O_y", "wind_O_z", "tether_force_ground", "reel_speed"):
-            setattr(self, name, 0.0)
-        self.quat_w = 1.0
-        self.airspeed = 20.0
-        self.tether_length = 100.0
-        self.upset_flag = False
-        self._p = np.zeros(3)
-        self._v = np.zeros(3)
-        self._q = np.zeros(4)
-        self._w = np.zeros(3)
-        self._a = np.zeros(3)
-        self._air = np.zeros(3)
+        self.inputs[:] = [v["start"] for v in role_variables(self.ROLE, "input")]
+        self.params = np.zeros(len(self.PARAMETERS))
+        self.state = np.zeros(STATE_SIZE)
         self.initialize()
 
-    # -- set-up -----------------------------------------------------------------------
     def initialize(self) -> None:
-        self._rotation = PathRotation(self.phi_0, self.phi_set, self.omega_0r)
-        self._m_wo = rotation_wo(self.wind_direction)
-        self._winch = WinchForceControl(self.kp, self.ki, self.torque_limit, self.drum_radius)
-        self._mu_model = ReferenceModel(self.omega_attitude, self.bank_rate_limit)
-        self._alpha_model = ReferenceModel(self.omega_attitude)
-        self._hedge = np.zeros(3)
-        self._airspeed_filtered = self.airspeed
-        self._a_radial_filtered = 0.0
-        self._lift_max = lift_coefficient(self.lift_priority_alpha)
-        self._lift_alpha_max = lift_coefficient(self.alpha_max)
-        self._accel_max = math.inf
-        self.flight_mode = int(self.initial_mode)
-        self.cycle_count = 0
-        self.path_s = TRIGGER_POINTS[0]
-        self.path_error = 0.0
-        self.path_elevation = self.phi_0
-        self._trigger_s = TRIGGER_POINTS[0]
-        self._last_trigger_length: float | None = None
-        self._line_start = np.zeros(3)
-        self._line_end = np.zeros(3)
-        self._avoiding = False
-        self._margin = 0.0
-        self.tether_force_set = self.force_set_retraction
-        self.throttle_cmd = self.launch_throttle if self.flight_mode == LAUNCH else 0.0
-        self.delta_a_cmd = self.delta_e_cmd = self.delta_r_cmd = 0.0
-        self.mu_a_set = self.mu_a_ref = self.alpha_set = self.alpha_ref = 0.0
-        self.winch_torque_cmd = -self.drum_radius * self.tether_force_set
-        self._started = False
+        """Pack the parameters; set the state and the outputs from them and the inputs."""
+        self.params[:] = [getattr(self, p.name) for p in self.PARAMETERS]
+        reset(self.params, self.inputs, self.state, self.outputs)
 
-    def _read_inputs(self) -> None:
-        self._p[:] = (self.position_O_x, self.position_O_y, self.position_O_z)
-        self._v[:] = (self.velocity_O_x, self.velocity_O_y, self.velocity_O_z)
-        self._q[:] = (self.quat_w, self.quat_x, self.quat_y, self.quat_z)
-        self._w[:] = (self.omega_B_x, self.omega_B_y, self.omega_B_z)
-        self._a[:] = (self.accel_O_x, self.accel_O_y, self.accel_O_z)
-        self._air[:] = (self.velocity_O_x - self.wind_O_x, self.velocity_O_y - self.wind_O_y,
-                        self.velocity_O_z - self.wind_O_z)
-
-    def _enter(self, mode: int) -> None:
-        """Switch mode: reset integrators, set up the retraction line, count cycles."""
-        previous, self.flight_mode = self.flight_mode, mode
-        self._winch.reset()
-        if mode == RETRACTION or mode == LAUNCH:
-            self._line_start = self._p.copy()
-            self._line_end = self._waypoint_o()
-        if mode == TO_TRACTION:
-            self._rotation.reset()
-            self.path_s = self._trigger_s
-            self._last_trigger_length = None
-            if previous == RETRACTION:
-                self.cycle_count += 1
-
-    def _waypoint_o(self) -> np.ndarray:
-        """Re-entry waypoint: the path at phi_0 and the trigger s, at the minimum length."""
-        r = self.tether_length_min
-        q, _, _ = path_w(self._trigger_s, self.path_height / r, self.path_width / r, self.phi_0)
-        return self._m_wo.T @ q * r
-
-    # -- stepping ---------------------------------------------------------------------
     def step(self, t: float, h: float) -> None:
-        self._read_inputs()
-        if not self._started:
-            self._started = True
-            self._enter(self.flight_mode)
-        p_w, v_w = self._m_wo @ self._p, self._m_wo @ self._v
-        u_o, du_o = self._guidance(h, p_w, v_w)
-        self._set_point(h)
-        chi, gamma = course_and_path_angle(self._v)
-        chi_ref, gamma_ref = course_and_path_angle(u_o)
-        chi_dot, gamma_dot = angle_rates(u_o, du_o)
-        nu_chi = chi_dot + self.k_chi * wrap(chi_ref - chi)
-        nu_gamma = gamma_dot + self.k_gamma * (gamma_ref - gamma)
-        self._path_loop(h, nu_chi, nu_gamma, chi, gamma)
-        self._attitude_and_rates(h)
-        if self.tether_length < self.tether_length_floor:
-            floor = 0.0
-        elif self.flight_mode in (TRACTION, TO_RETRACTION):
-            floor = self.reel_speed_min_traction
-        elif self.flight_mode == TO_TRACTION:
-            floor = self.reel_speed_min_transition
-        else:
-            floor = SPEED_MIN
-        self.winch_torque_cmd = self._winch.torque(
-            h, self.tether_force_ground, self.tether_force_set, self.reel_speed, floor,
-            self._accel_max)
+        advance(self.params, self.inputs, self.state, self.outputs, h)
 
-    def _guidance(self, h: float, p_w: np.ndarray, v_w: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
-        """Mode transitions and the desired direction u* with its rate (both in O)."""
-        mode = self.flight_mode
-        if mode == LAUNCH or mode == RETRACTION:
-            u, self.path_error, progress = line_direction(self._p, self._line_start,
-                                                          self._line_end, self.lookahead_line)
-            if progress >= 1.0 or (mode == RETRACTION
-                                   and self.tether_length <= self.tether_length_min):
-                self._enter(TO_TRACTION)
-            return u, np.zeros(3)
-        r = math.sqrt(p_w @ p_w)
-        a, b = self.path_height / r, self.path_width / r
-        phi_r = self._rotation.phi_r
-        previous = self.path_s
-        self.path_s, _ = closest_s(p_w, previous, a, b, phi_r)
-        q, t, t2 = path_w(self.path_s, a, b, phi_r)
-        self.path_elevation = self._rotation.step(h, elevation_gap(p_w, q))
-        u_w, du_w, self.path_error = traction_direction(p_w, v_w, self.reel_speed, q, t, t2,
-                                                        self.lookahead / r,
-                                                        float(self.path_direction))
-        if mode == TO_TRACTION and self._rotation_progress() >= self.transition_end:
-            self._enter(TRACTION)
-        self._check_retraction(previous)
-        return self._m_wo.T @ u_w, self._m_wo.T @ du_w
 
-    def _check_retraction(self, previous_s: float) -> None:
-        """Trigger retraction at s = pi/2 or 3 pi/2 when the length limit is (or would be) hit."""
-        length = self.tether_length
-        sign = 1.0 if self.path_direction > 0 else -1.0
-        for point in TRIGGER_POINTS:
-            if sign * wrap(previous_s - point) < 0.0 <= sign * wrap(self.path_s - point):
-                increment = 0.0 if self._last_trigger_length is None \
-                    else length - self._last_trigger_length
-                self._last_trigger_length = length
-                if length + increment >= self.tether_length_max \
-                        or self.flight_mode == TO_RETRACTION:
-                    self._trigger_s = point
-                    self._enter(RETRACTION)
-                return
-        if self.flight_mode != TO_RETRACTION and length >= self.tether_length_max:
-            self.flight_mode = TO_RETRACTION
-        elif self.flight_mode == TO_RETRACTION and length >= self.tether_length_limit:
-            self._trigger_s = min(TRIGGER_POINTS, key=lambda p: abs(wrap(self.path_s - p)))
-            self._enter(RETRACTION)
+# positions in the arrays, named as the parameters and the role variables
+Param = IntEnum("Param", [p.name for p in PumpingCycleController.PARAMETERS], start=0)
+Input = IntEnum("Input", PumpingCycleController.INPUTS, start=0)
+Output = IntEnum("Output", PumpingCycleController.OUTPUTS, start=0)
 
-    def _rotation_progress(self) -> float:
-        """How far the path rotation has come: 0 at phi_0, 1 at phi_set."""
-        return (self.phi_0 - self._rotation.phi_r) / (self.phi_0 - self.phi_set)
 
-    def _set_point(self, h: float) -> None:
-        """Shaped tether-force set point of the phase, or of the avoidance manoeuvre."""
-        if self.upset_flag:
-            self._avoiding = True
-        elif self._avoiding and self.tether_force_ground <= self.avoidance_exit_force:
-            self._avoiding = False
-        if self._avoiding:
-            target, bandwidth = self.force_set_avoidance, self.avoidance_bandwidth
-        elif self.flight_mode == TO_TRACTION:  # rises with the path rotation
-            target = self.force_set_retraction + self._rotation_progress() * (
-                self.force_set_traction - self.force_set_retraction)
-            bandwidth = self.force_set_bandwidth
-        elif self.flight_mode in (TRACTION, TO_RETRACTION):
-            target, bandwidth = self.force_set_traction, self.force_set_bandwidth
-        else:
-            target, bandwidth = self.force_set_retraction, self.force_set_bandwidth
-        self.tether_force_set = follow(self.tether_force_set, target, bandwidth, h)
-        self.throttle_cmd = self.launch_throttle if self.flight_mode == LAUNCH else 0.0
+@njit(cache=True)
+def reset(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np.ndarray
+          ) -> None:
+    """Initial state and outputs."""
+    state[:] = 0.0
+    state[State.mode] = params[Param.initial_mode]
+    state[State.path_s] = TRIGGER_POINTS[0]
+    state[State.trigger_s] = TRIGGER_POINTS[0]
+    state[State.last_trigger_length] = math.nan
+    state[State.phi_r] = params[Param.phi_0]
+    state[State.force_set] = params[Param.force_set_retraction]
+    state[State.airspeed] = inputs[Input.airspeed]
+    outputs[:] = 0.0
+    outputs[Output.winch_torque_cmd] = -params[Param.drum_radius] * state[State.force_set]
+    outputs[Output.path_elevation] = state[State.phi_r]
+    publish(params, state, outputs)
 
-    def _path_loop(self, h: float, nu_chi: float, nu_gamma: float, chi: float, gamma: float
-                   ) -> None:
-        """mu_a,set and alpha_set from the pseudo-controls and the force (paper Eq. bank_set)."""
-        traction = self.flight_mode in (TRACTION, TO_RETRACTION, TO_TRACTION)
-        if self._avoiding:
-            force = self.tether_force_set
-        elif traction:  # the wing gives way to a tension above the set point
-            excess = max(self.tether_force_ground - self.tether_force_set, 0.0)
-            force = max(self.tether_force_set * (1.0 + self._margin)
-                        - self.force_excess_gain * excess, 0.0)
-        else:
-            force = self.tether_force_ground
-        v_k = math.sqrt(self._v @ self._v)
-        self._airspeed_filtered = follow(self._airspeed_filtered, self.airspeed,
-                                         self.airspeed_bandwidth, h)
-        limit = self.bank_max_traction if traction else self.bank_max_retraction
-        airspeed = max(self._airspeed_filtered, 5.0)
-        self._accel_max = math.inf
-        if traction and not self._avoiding and self.tether_force_ground \
-                <= self.airspeed_reserve_tension * self.tether_force_set:  # airspeed reserve
-            needed = bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force, airspeed,
-                                   MASS, self.rho, limit)[1]
-            missing = airspeed_missing(needed, self._lift_alpha_max, airspeed)
-            if missing > 0.0 and self.airspeed_reserve_gain > 0.0:
-                self._accel_max = -self.airspeed_reserve_gain * missing
-        force = force_within_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force, airspeed,
-                                  MASS, self.rho, self._lift_max)
-        self.mu_a_set, lift = bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, self._p, force,
-                                            airspeed, MASS, self.rho, limit)
-        self.alpha_set = min(max(alpha_for_lift(lift), ALPHA_MIN), self.alpha_max)
-        if traction and not self._avoiding:
-            self._margin = min(max(self._margin - self.margin_gain * h * (
-                self.alpha_set - self.alpha_traction), -self.margin_limit), self.margin_limit)
 
-    def _attitude_and_rates(self, h: float) -> None:
-        """Reference models, attitude NDI to body rates, rate NDI to surfaces, hedging.
+@njit(cache=True)
+def advance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np.ndarray,
+            h: float) -> None:
+    """One step h of the whole cascade: read ``inputs``, advance ``state``, write ``outputs``."""
+    if state[State.started] == 0.0:  # enter the initial mode with the plant's first outputs
+        state[State.started] = 1.0
+        enter(params, inputs, state, state[State.mode])
+    u_o, du_o = guidance(params, inputs, state, outputs, h)
+    set_point(params, inputs, state, h)
+    chi, gamma = course_and_path_angle(load(inputs, Input.velocity_O_x))
+    chi_ref, gamma_ref = course_and_path_angle(u_o)
+    chi_dot, gamma_dot = angle_rates(u_o, du_o)
+    nu_chi = chi_dot + params[Param.k_chi] * wrap(chi_ref - chi)
+    nu_gamma = gamma_dot + params[Param.k_gamma] * (gamma_ref - gamma)
+    mu_set, alpha_set, accel_max = path_loop(params, inputs, state, h, nu_chi, nu_gamma, chi,
+                                             gamma)
+    da, de, dr = attitude_and_rates(params, inputs, state, h, mu_set, alpha_set)
+    tau, integral = torque(state[State.integral], h, inputs[Input.tether_force_ground],
+                           state[State.force_set], inputs[Input.reel_speed],
+                           reel_speed_floor(params, inputs, state[State.mode]), accel_max,
+                           params[Param.kp], params[Param.ki], params[Param.torque_limit],
+                           params[Param.drum_radius])
+    state[State.integral] = integral
+    outputs[Output.delta_a_cmd] = da
+    outputs[Output.delta_e_cmd] = de
+    outputs[Output.delta_r_cmd] = dr
+    outputs[Output.winch_torque_cmd] = tau
+    outputs[Output.mu_a_set] = mu_set
+    outputs[Output.alpha_set] = alpha_set
+    publish(params, state, outputs)
 
-        The rotation of the airspeed vector enters the kinematic inversion from the
-        measured acceleration (d u / dt = a_perp / v_a, wind rate neglected), its
-        along-tether part low-passed at ``accel_bandwidth``.
-        """
-        mu = bank_angle(self._q, self.alpha, self.beta)
-        hedge_mu = self._hedge[0] * math.cos(self.alpha) + self._hedge[2] * math.sin(self.alpha)
-        mu_ref, mu_rate, _ = self._mu_model.step(h, self.mu_a_set, hedge_mu)
-        alpha_ref, alpha_rate, _ = self._alpha_model.step(h, self.alpha_set, self._hedge[1])
-        self.mu_a_ref, self.alpha_ref = mu_ref, alpha_ref
-        nu_mu = mu_rate + self.k_attitude * wrap(mu_ref - mu)
-        nu_alpha = alpha_rate + self.k_attitude * (alpha_ref - self.alpha)
-        nu_beta = -self.k_beta * self.beta
-        va = max(math.sqrt(self._air @ self._air), 1.0)
-        u = self._air / va
-        radial = self._p / math.sqrt(self._p @ self._p)
-        a_radial = self._a @ radial
-        self._a_radial_filtered = follow(self._a_radial_filtered, a_radial,
-                                         self.accel_bandwidth, h)
-        a = self._a + (self._a_radial_filtered - a_radial) * radial
-        chi_dot, gamma_dot = angle_rates(u, (a - (a @ u) * u) / va)
-        _, gamma_a = course_and_path_angle(u)
-        omega_cmd = body_rate_command(nu_mu, nu_alpha, nu_beta, chi_dot, gamma_dot, mu, gamma_a,
-                                      self.alpha, self.beta)
-        omega_cmd = np.minimum(np.maximum(omega_cmd, -self.rate_limit), self.rate_limit)
-        nu_omega = self.k_rate * (omega_cmd - self._w)
-        delta, achieved = allocate(nu_omega, self._w, self.airspeed, self.rho, self.alpha,
-                                   self.beta)
-        self._hedge = nu_omega - achieved
-        self.delta_a_cmd, self.delta_e_cmd, self.delta_r_cmd = delta[0], delta[1], delta[2]
+
+@njit(cache=True)
+def publish(params: np.ndarray, state: np.ndarray, outputs: np.ndarray) -> None:
+    """The outputs that are state: mode, cycles, s, F_set, reference models; the throttle."""
+    outputs[Output.flight_mode] = state[State.mode]
+    outputs[Output.cycle_count] = state[State.cycles]
+    outputs[Output.path_s] = state[State.path_s]
+    outputs[Output.tether_force_set] = state[State.force_set]
+    outputs[Output.mu_a_ref] = state[State.mu_ref]
+    outputs[Output.alpha_ref] = state[State.alpha_ref]
+    outputs[Output.throttle_cmd] = params[Param.launch_throttle] \
+        if state[State.mode] == LAUNCH else 0.0
+
+
+@njit(cache=True)
+def enter(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, mode: float) -> None:
+    """Switch mode: reset the winch integral, set up the glide path, restart the rotation,
+    count cycles."""
+    previous = state[State.mode]
+    state[State.mode] = mode
+    state[State.integral] = 0.0
+    if mode == RETRACTION or mode == LAUNCH:
+        store(state, State.line_start, load(inputs, Input.position_O_x))
+        store(state, State.line_end, waypoint(params, state[State.trigger_s]))
+    if mode == TO_TRACTION:
+        state[State.phi_r] = params[Param.phi_0]
+        state[State.path_s] = state[State.trigger_s]
+        state[State.last_trigger_length] = math.nan
+        if previous == RETRACTION:
+            state[State.cycles] += 1.0
+
+
+@njit(cache=True)
+def waypoint(params: np.ndarray, s: float) -> Vec:
+    """Re-entry waypoint (O): the path at phi_0 and the trigger point s, at the minimum length."""
+    r = params[Param.tether_length_min]
+    q, _, _ = path_w(s, params[Param.path_height] / r, params[Param.path_width] / r,
+                     params[Param.phi_0])
+    return scale(r, mat_t_vec(rotation_wo(params[Param.wind_direction]), q))
+
+
+@njit(cache=True)
+def guidance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np.ndarray,
+             h: float) -> tuple[Vec, Vec]:
+    """Mode transitions and the desired direction u* with its rate (both in O).
+
+    Writes the path error and, on the figure of eight, the path elevation.
+    """
+    mode = state[State.mode]
+    if mode == LAUNCH or mode == RETRACTION:
+        u, outputs[Output.path_error], progress = line_direction(
+            load(inputs, Input.position_O_x), load(state, State.line_start),
+            load(state, State.line_end), params[Param.lookahead_line])
+        if progress >= 1.0 or (mode == RETRACTION and inputs[Input.tether_length]
+                               <= params[Param.tether_length_min]):
+            enter(params, inputs, state, TO_TRACTION)
+        return u, (0.0, 0.0, 0.0)
+    m_wo = rotation_wo(params[Param.wind_direction])
+    p_w = mat_vec(m_wo, load(inputs, Input.position_O_x))
+    v_w = mat_vec(m_wo, load(inputs, Input.velocity_O_x))
+    r = norm(p_w)
+    a, b = params[Param.path_height] / r, params[Param.path_width] / r
+    phi_r = state[State.phi_r]
+    previous = state[State.path_s]
+    s, _ = closest_s(p_w, previous, a, b, phi_r)
+    state[State.path_s] = s
+    q, t, t2 = path_w(s, a, b, phi_r)
+    state[State.phi_r] = rotate(phi_r, h, elevation_gap(p_w, q), params[Param.phi_set],
+                                params[Param.omega_0r])
+    outputs[Output.path_elevation] = state[State.phi_r]
+    u_w, du_w, outputs[Output.path_error] = traction_direction(
+        p_w, v_w, inputs[Input.reel_speed], q, t, t2, params[Param.lookahead] / r,
+        params[Param.path_direction])
+    if mode == TO_TRACTION and rotation_progress(params, state) >= params[Param.transition_end]:
+        enter(params, inputs, state, TRACTION)
+    check_retraction(params, inputs, state, previous)
+    return mat_t_vec(m_wo, u_w), mat_t_vec(m_wo, du_w)
+
+
+@njit(cache=True)
+def check_retraction(params: np.ndarray, inputs: np.ndarray, state: np.ndarray,
+                     previous_s: float) -> None:
+    """Trigger retraction at s = pi/2 or 3 pi/2 when the length limit is (or would be) hit.
+
+    ``previous_s`` is the s of the step before; ``state`` holds the current one.
+    """
+    length = inputs[Input.tether_length]
+    s = state[State.path_s]
+    sign = 1.0 if params[Param.path_direction] > 0 else -1.0
+    for point in TRIGGER_POINTS:
+        if sign * wrap(previous_s - point) < 0.0 <= sign * wrap(s - point):
+            last = state[State.last_trigger_length]
+            increment = 0.0 if math.isnan(last) else length - last
+            state[State.last_trigger_length] = length
+            if length + increment >= params[Param.tether_length_max] \
+                    or state[State.mode] == TO_RETRACTION:
+                state[State.trigger_s] = point
+                enter(params, inputs, state, RETRACTION)
+            return
+    if state[State.mode] != TO_RETRACTION and length >= params[Param.tether_length_max]:
+        state[State.mode] = TO_RETRACTION
+    elif state[State.mode] == TO_RETRACTION and length >= params[Param.tether_length_limit]:
+        first, second = TRIGGER_POINTS
+        nearer = abs(wrap(s - first)) <= abs(wrap(s - second))
+        state[State.trigger_s] = first if nearer else second
+        enter(params, inputs, state, RETRACTION)
+
+
+@njit(cache=True)
+def rotation_progress(params: np.ndarray, state: np.ndarray) -> float:
+    """How far the path rotation has come: 0 at phi_0, 1 at phi_set."""
+    return (params[Param.phi_0] - state[State.phi_r]) \
+        / (params[Param.phi_0] - params[Param.phi_set])
+
+
+@njit(cache=True)
+def set_point(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, h: float) -> None:
+    """Shaped tether-force set point of the phase, or of the avoidance manoeuvre."""
+    if inputs[Input.upset_flag] != 0.0:
+        state[State.avoiding] = 1.0
+    elif state[State.avoiding] != 0.0 \
+            and inputs[Input.tether_force_ground] <= params[Param.avoidance_exit_force]:
+        state[State.avoiding] = 0.0
+    mode = state[State.mode]
+    bandwidth = params[Param.force_set_bandwidth]
+    if state[State.avoiding] != 0.0:
+        target, bandwidth = params[Param.force_set_avoidance], params[Param.avoidance_bandwidth]
+    elif mode == TO_TRACTION:  # rises with the path rotation
+        target = params[Param.force_set_retraction] + rotation_progress(params, state) * (
+            params[Param.force_set_traction] - params[Param.force_set_retraction])
+    elif mode == TRACTION or mode == TO_RETRACTION:
+        target = params[Param.force_set_traction]
+    else:
+        target = params[Param.force_set_retraction]
+    state[State.force_set] = follow(state[State.force_set], target, bandwidth, h)
+
+
+@njit(cache=True)
+def path_loop(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, h: float,
+              nu_chi: float, nu_gamma: float, chi: float, gamma: float
+              ) -> tuple[float, float, float]:
+    """mu_a,set, alpha_set (paper Eq. bank_set) and the winch's reel-out acceleration ceiling."""
+    mode = state[State.mode]
+    traction = mode == TRACTION or mode == TO_RETRACTION or mode == TO_TRACTION
+    avoiding = state[State.avoiding] != 0.0
+    force_ground, force_set = inputs[Input.tether_force_ground], state[State.force_set]
+    if avoiding:
+        force = force_set
+    elif traction:  # the wing gives way to a tension above the set point
+        excess = max(force_ground - force_set, 0.0)
+        force = max(force_set * (1.0 + state[State.margin])
+                    - params[Param.force_excess_gain] * excess, 0.0)
+    else:
+        force = force_ground
+    p, v_k = load(inputs, Input.position_O_x), norm(load(inputs, Input.velocity_O_x))
+    state[State.airspeed] = follow(state[State.airspeed], inputs[Input.airspeed],
+                                   params[Param.airspeed_bandwidth], h)
+    limit = params[Param.bank_max_traction] if traction else params[Param.bank_max_retraction]
+    airspeed, rho = max(state[State.airspeed], 5.0), params[Param.rho]
+    accel_max = math.inf
+    if traction and not avoiding \
+            and force_ground <= params[Param.airspeed_reserve_tension] * force_set:
+        needed = bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, p, force, airspeed, MASS, rho,
+                               limit)[1]
+        missing = airspeed_missing(needed, lift_coefficient(params[Param.alpha_max]), airspeed)
+        if missing > 0.0 and params[Param.airspeed_reserve_gain] > 0.0:
+            accel_max = -params[Param.airspeed_reserve_gain] * missing
+    force = force_within_lift(nu_chi, nu_gamma, v_k, chi, gamma, p, force, airspeed, MASS, rho,
+                              lift_coefficient(params[Param.lift_priority_alpha]))
+    mu_set, lift = bank_and_lift(nu_chi, nu_gamma, v_k, chi, gamma, p, force, airspeed, MASS,
+                                 rho, limit)
+    alpha_set = min(max(alpha_for_lift(lift), ALPHA_MIN), params[Param.alpha_max])
+    if traction and not avoiding:
+        margin = state[State.margin] - params[Param.margin_gain] * h * (
+            alpha_set - params[Param.alpha_traction])
+        state[State.margin] = min(max(margin, -params[Param.margin_limit]),
+                                  params[Param.margin_limit])
+    return mu_set, alpha_set, accel_max
+
+
+@njit(cache=True)
+def attitude_and_rates(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, h: float,
+                       mu_set: float, alpha_set: float) -> Vec:
+    """Reference models, attitude NDI to body rates, rate NDI to surfaces, hedging.
+
+    Returns the surface commands. The rotation of the airspeed vector enters the
+    kinematic inversion from the measured acceleration (d u / dt = a_perp / v_a,
+    wind rate neglected), its along-tether part low-passed at ``accel_bandwidth``.
+    """
+    alpha, beta = inputs[Input.alpha], inputs[Input.beta]
+    quat = (inputs[Input.quat_w], inputs[Input.quat_x], inputs[Input.quat_y],
+            inputs[Input.quat_z])
+    mu = bank_angle(quat, alpha, beta)
+    hedge = load(state, State.hedge)
+    hedge_mu = hedge[0] * math.cos(alpha) + hedge[2] * math.sin(alpha)
+    omega_attitude, k_attitude = params[Param.omega_attitude], params[Param.k_attitude]
+    mu_ref, mu_rate = reference_model(state[State.mu_ref], state[State.mu_rate], h, mu_set,
+                                      hedge_mu, omega_attitude, params[Param.bank_rate_limit])
+    alpha_ref, alpha_rate = reference_model(state[State.alpha_ref], state[State.alpha_rate], h,
+                                            alpha_set, hedge[1], omega_attitude, math.inf)
+    state[State.mu_ref], state[State.mu_rate] = mu_ref, mu_rate
+    state[State.alpha_ref], state[State.alpha_rate] = alpha_ref, alpha_rate
+    nu_mu = mu_rate + k_attitude * wrap(mu_ref - mu)
+    nu_alpha = alpha_rate + k_attitude * (alpha_ref - alpha)
+    nu_beta = -params[Param.k_beta] * beta
+    p, a = load(inputs, Input.position_O_x), load(inputs, Input.accel_O_x)
+    air = sub(load(inputs, Input.velocity_O_x), load(inputs, Input.wind_O_x))
+    va = max(norm(air), 1.0)
+    u = divide(air, va)
+    radial = unit(p)
+    a_radial = dot(a, radial)
+    state[State.a_radial] = follow(state[State.a_radial], a_radial,
+                                   params[Param.accel_bandwidth], h)
+    a = add(a, scale(state[State.a_radial] - a_radial, radial))
+    chi_dot, gamma_dot = angle_rates(u, divide(sub(a, scale(dot(a, u), u)), va))
+    _, gamma_a = course_and_path_angle(u)
+    command = clip(body_rate_command(nu_mu, nu_alpha, nu_beta, chi_dot, gamma_dot, mu, gamma_a,
+                                     alpha, beta), params[Param.rate_limit])
+    omega = load(inputs, Input.omega_B_x)
+    nu_omega = scale(params[Param.k_rate], sub(command, omega))
+    delta, achieved = allocate(nu_omega, omega, inputs[Input.airspeed], params[Param.rho], alpha,
+                               beta)
+    store(state, State.hedge, sub(nu_omega, achieved))
+    return delta
+
+
+@njit(cache=True)
+def reel_speed_floor(params: np.ndarray, inputs: np.ndarray, mode: float) -> float:
+    """The winch's reel-speed floor of the phase (m/s)."""
+    if inputs[Input.tether_length] < params[Param.tether_length_floor]:
+        return 0.0
+    if mode == TRACTION or mode == TO_RETRACTION:
+        return params[Param.reel_speed_min_traction]
+    if mode == TO_TRACTION:
+        return params[Param.reel_speed_min_transition]
+    return SPEED_MIN

@@ -17,7 +17,7 @@ derivative in W, and the parameter s of the point closest to the aircraft
 (Newton on the stationary point of p_hat . q(s), warm-started). The path
 rotation (paper Eq. time_constant_rot) filters phi_r from phi_0 to phi_set
 with bandwidth omega_0r and holds it while the aircraft is more than
-``freeze`` (1 deg) of elevation above the target. The pumping-cycle
+``FREEZE`` (1 deg) of elevation above the target. The pumping-cycle
 controller builds on this module.
 """
 
@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
+
+from .numerics import Mat, Vec, add, dot, follow, mat_vec, norm, scale, unit
 
 NEWTON_STEPS = 10  # at most this many Newton steps of the closest-point search
 NEWTON_TOLERANCE = math.radians(0.1)  # rad, stop when the Newton step is below it
+FREEZE = math.radians(1.0)  # rad, elevation gap above which the path rotation holds
 
 
 @njit(cache=True)
@@ -64,33 +66,33 @@ def lemniscate(s: float, a: float, b: float) -> tuple[float, float, float, float
 
 
 @njit(cache=True)
-def rotation_wp(phi_r: float) -> np.ndarray:
+def rotation_wp(phi_r: float) -> Mat:
     """M_WP: the path frame P tilted by phi_r about -y_W (paper Eq. path_in_W)."""
     c, s = math.cos(phi_r), math.sin(phi_r)
-    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    return ((c, 0.0, -s), (0.0, 1.0, 0.0), (s, 0.0, c))
 
 
 @njit(cache=True)
-def path_w(s: float, a: float, b: float, phi_r: float) -> tuple[np.ndarray, np.ndarray,
-                                                                np.ndarray]:
+def path_w(s: float, a: float, b: float, phi_r: float) -> tuple[Vec, Vec, Vec]:
     """Target q(s), tangent dq/ds and its derivative d2q/ds2 on the unit sphere, frame W."""
     lam, phi, lam1, phi1, lam2, phi2 = lemniscate(s, a, b)
     cl, sl, cp, sp = math.cos(lam), math.sin(lam), math.cos(phi), math.sin(phi)
-    point = np.array([cl * cp, sl * cp, sp])
-    d_lam = np.array([-sl * cp, cl * cp, 0.0])  # dp/dlambda
-    d_phi = np.array([-cl * sp, -sl * sp, cp])  # dp/dphi
-    d_lam_lam = np.array([-cl * cp, -sl * cp, 0.0])
-    d_lam_phi = np.array([sl * sp, -cl * sp, 0.0])
-    d_phi_phi = np.array([-cl * cp, -sl * cp, -sp])
-    tangent = d_lam * lam1 + d_phi * phi1
-    curvature = (d_lam_lam * lam1 * lam1 + 2.0 * d_lam_phi * lam1 * phi1
-                 + d_phi_phi * phi1 * phi1 + d_lam * lam2 + d_phi * phi2)
+    point = (cl * cp, sl * cp, sp)
+    d_lam = (-sl * cp, cl * cp, 0.0)  # dp/dlambda
+    d_phi = (-cl * sp, -sl * sp, cp)  # dp/dphi
+    d_lam_lam = (-cl * cp, -sl * cp, 0.0)
+    d_lam_phi = (sl * sp, -cl * sp, 0.0)
+    d_phi_phi = (-cl * cp, -sl * cp, -sp)
+    tangent = add(scale(lam1, d_lam), scale(phi1, d_phi))
+    curvature = add(add(scale(lam1 * lam1, d_lam_lam), scale(2.0 * lam1 * phi1, d_lam_phi)),
+                    add(scale(phi1 * phi1, d_phi_phi),
+                        add(scale(lam2, d_lam), scale(phi2, d_phi))))
     m = rotation_wp(phi_r)
-    return m @ point, m @ tangent, m @ curvature
+    return mat_vec(m, point), mat_vec(m, tangent), mat_vec(m, curvature)
 
 
 @njit(cache=True)
-def closest_s(direction_w: np.ndarray, s0: float, a: float, b: float, phi_r: float
+def closest_s(direction_w: Vec, s0: float, a: float, b: float, phi_r: float
               ) -> tuple[float, int]:
     """Path parameter of the point closest to the unit direction ``direction_w``.
 
@@ -99,14 +101,14 @@ def closest_s(direction_w: np.ndarray, s0: float, a: float, b: float, phi_r: flo
     stopping when |ds| < ``NEWTON_TOLERANCE``. Returns s in [0, 2 pi) and the steps used.
     (No default arguments: numba re-dispatches every call that omits one.)
     """
-    p_hat = direction_w / np.linalg.norm(direction_w)
+    p_hat = unit(direction_w)
     s = s0
     for iteration in range(1, NEWTON_STEPS + 1):
         _, tangent, curvature = path_w(s, a, b, phi_r)
-        slope = p_hat @ curvature
+        slope = dot(p_hat, curvature)
         if slope == 0.0:
             break
-        ds = (p_hat @ tangent) / slope
+        ds = dot(p_hat, tangent) / slope
         s -= ds
         if abs(ds) < NEWTON_TOLERANCE:
             return s % (2.0 * math.pi), iteration
@@ -114,15 +116,15 @@ def closest_s(direction_w: np.ndarray, s0: float, a: float, b: float, phi_r: flo
 
 
 @njit(cache=True)
-def _elevation(v: np.ndarray) -> float:
+def _elevation(v: Vec) -> float:
     """Signed angle between v and its projection onto the x_W y_W plane."""
-    horizontal = np.array([v[0], v[1], 0.0])
-    cosine = (horizontal @ v) / (np.linalg.norm(horizontal) * np.linalg.norm(v))
+    horizontal = (v[0], v[1], 0.0)
+    cosine = dot(horizontal, v) / (norm(horizontal) * norm(v))
     return math.copysign(math.acos(min(max(cosine, -1.0), 1.0)), v[2])
 
 
 @njit(cache=True)
-def elevation_gap(aircraft_w: np.ndarray, target_w: np.ndarray) -> float:
+def elevation_gap(aircraft_w: Vec, target_w: Vec) -> float:
     """Delta_phi of the paper: elevation of the aircraft minus that of the target (rad).
 
     Each elevation is the angle between the vector and its projection onto the
@@ -131,24 +133,12 @@ def elevation_gap(aircraft_w: np.ndarray, target_w: np.ndarray) -> float:
     return _elevation(aircraft_w) - _elevation(target_w)
 
 
-class PathRotation:
-    """First-order filter of the path elevation phi_r (paper Eq. time_constant_rot).
+@njit(cache=True)
+def rotate(phi_r: float, h: float, gap: float, phi_set: float, omega_0r: float) -> float:
+    """phi_r after a step h of the path rotation (paper Eq. time_constant_rot).
 
-    d phi_r / dt = omega_0r (phi_set - phi_r), phi_r(0) = phi_0, held while the
-    elevation gap Delta_phi exceeds ``freeze``; integrated exactly over each step.
-    ``reset`` starts it again at phi_0 (the start of each transition phase).
+    d phi_r / dt = omega_0r (phi_set - phi_r), integrated exactly, held while
+    the elevation gap ``gap`` exceeds ``FREEZE``. Each transition phase starts
+    it again at phi_0.
     """
-
-    def __init__(self, phi_0: float, phi_set: float, omega_0r: float,
-                 freeze: float = math.radians(1.0)) -> None:
-        self.phi_0, self.phi_set, self.omega_0r, self.freeze = phi_0, phi_set, omega_0r, freeze
-        self.phi_r = phi_0
-
-    def reset(self) -> None:
-        self.phi_r = self.phi_0
-
-    def step(self, dt: float, gap: float) -> float:
-        """Advance by ``dt`` with the elevation gap ``gap`` (rad); return phi_r."""
-        if gap <= self.freeze:
-            self.phi_r += (1.0 - math.exp(-self.omega_0r * dt)) * (self.phi_set - self.phi_r)
-        return self.phi_r
+    return follow(phi_r, phi_set, omega_0r, h) if gap <= FREEZE else phi_r
