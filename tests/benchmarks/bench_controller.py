@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: the t
 from controller_trace import load_inputs, record, start  # noqa: E402
 
 STOP = 150.0
-BEFORE = 49.2  # us/step, best of 3 at commit 58da228 (2 cores shared with other jobs)
+BEFORE = 43.6  # us/step, best of 3 at commit 58da228 (2 cores shared with other jobs)
 
 
 def replay_time(settings: dict[str, float], inputs: np.ndarray, h: float) -> float:
