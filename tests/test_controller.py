@@ -14,8 +14,21 @@ from controller_trace import OUTPUTS, SEGMENTS, TRACE, block_means, held, replay
 from numba import njit
 from numba.core.runtime import _nrt_python, rtsys  # numba's switch of its allocation counts
 
-from kiteguard.fmus.aircraft.aero import AREA, CHORD, SPAN, coefficients
-from kiteguard.fmus.aircraft.model import JX, JXZ, JY, JZ, LIMITS, euler_to_quat, rotation
+from kiteguard.fmus.aircraft.aero import coefficients
+from kiteguard.fmus.aircraft.model import euler_to_quat, rotation
+from kiteguard.fmus.common.vehicle import (
+    AREA,
+    CHORD,
+    DEFLECTION_LIMITS,
+    DRUM_FRICTION,
+    DRUM_INERTIA,
+    JX,
+    JXZ,
+    JY,
+    JZ,
+    REEL_ACCEL_LIMIT,
+    SPAN,
+)
 from kiteguard.fmus.controller.flight import allocate, bank_angle, body_rate_command
 from kiteguard.fmus.controller.guidance import (
     angle_rates,
@@ -41,14 +54,12 @@ from kiteguard.fmus.controller.model import (
 )
 from kiteguard.fmus.controller.path import path_w
 from kiteguard.fmus.controller.winch import torque
-from kiteguard.fmus.tether_winch.model import ACCEL_LIMIT, FRICTION
-from kiteguard.fmus.tether_winch.model import INERTIA as DRUM_INERTIA
 from kiteguard.orchestrator.master import RunResult, System
 from kiteguard.orchestrator.scenario import load_scenario
 
 A, B, PHI = 0.3, 0.6, math.radians(30.0)  # a lemniscate on the unit sphere
 INERTIA = np.array([[JX, 0.0, JXZ], [0.0, JY, 0.0], [JXZ, 0.0, JZ]])  # the aircraft's, in B
-SURFACE_LIMITS = np.array(LIMITS)
+SURFACE_LIMITS = np.array(DEFLECTION_LIMITS)
 
 
 def path(s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -291,11 +302,11 @@ def test_winch_compensates_the_load_and_bounds_the_acceleration() -> None:
     r = GAINS[3]
     # on the set point: only the load and friction compensation, the drum does not accelerate
     tau, integral = torque(0.0, 0.01, 1600.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)
-    assert tau == pytest.approx(-r * 1600.0 + FRICTION * 4.0 / r)
+    assert tau == pytest.approx(-r * 1600.0 + DRUM_FRICTION * 4.0 / r)
     # a large error: the PI part is held at the torque of the acceleration limit
     tau, integral = torque(integral, 0.01, 3000.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)
-    pi = tau + r * 3000.0 - FRICTION * 4.0 / r
-    assert pi == pytest.approx(DRUM_INERTIA * ACCEL_LIMIT / r)
+    pi = tau + r * 3000.0 - DRUM_FRICTION * 4.0 / r
+    assert pi == pytest.approx(DRUM_INERTIA * REEL_ACCEL_LIMIT / r)
     _, advanced = torque(integral, 0.01, 3000.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)
     assert advanced == integral  # anti-windup: frozen while bounded
 
@@ -303,7 +314,7 @@ def test_winch_compensates_the_load_and_bounds_the_acceleration() -> None:
 def test_winch_reel_speed_floor_stops_reeling_in() -> None:
     # tension far below the set point would reel in; at the floor the drum accelerates out
     tau, _ = torque(0.0, 0.01, 100.0, 1600.0, -6.0, -5.0, math.inf, *GAINS)
-    pi = tau + 0.1 * 100.0 - FRICTION * -6.0 / 0.1
+    pi = tau + 0.1 * 100.0 - DRUM_FRICTION * -6.0 / 0.1
     assert pi > 0.0
 
 
@@ -314,7 +325,7 @@ def test_winch_acceleration_ceiling_slows_the_reel_out_and_the_floor_still_wins(
                 ) -> tuple[float, float]:
         tau, integral = torque(integral, 0.01, force, 1600.0, speed, floor, ceiling, 0.1, 0.03,
                                400.0, r)
-        return tau + r * force - FRICTION * speed / r, integral
+        return tau + r * force - DRUM_FRICTION * speed / r, integral
 
     # tension above the set point asks for reel-out acceleration; the ceiling turns it round
     assert pi_part(0.0, 1700.0, 6.0, -5.0, math.inf)[0] > 0.0

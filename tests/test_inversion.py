@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from kiteguard.fmus.aircraft.model import MASS
+from kiteguard.fmus.common.vehicle import MASS
 from kiteguard.fmus.controller.inversion import (
     ALPHA_MAX,
     ALPHA_MIN,

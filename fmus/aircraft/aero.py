@@ -37,9 +37,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..common.vehicle import AERO_COEFFICIENTS, AERO_INPUTS, ALPHA_MAX, ALPHA_MIN, AREA, CHORD, SPAN
-
-__all__ = ["AREA", "CHORD", "SPAN", "coefficients"]  # the controller imports the geometry here
+from ..common.vehicle import AERO_COEFFICIENTS, AERO_INPUTS, ALPHA_MAX, ALPHA_MIN
 
 
 def _table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -54,6 +54,7 @@ from ..common.vehicle import (
     AREA,
     CHORD,
     DEFLECTION_LIMITS,
+    DET_XZ,
     JX,
     JXZ,
     JY,
@@ -66,8 +67,6 @@ from ..common.vehicle import (
 )
 from .aero import coefficients
 
-LIMITS = DEFLECTION_LIMITS  # the controller imports this name from here
-DET_XZ = JX * JZ - JXZ * JXZ
 MIN_AIRSPEED = 1e-6  # m/s, below it alpha, beta and the aerodynamic forces are zero
 BODY_SIZE = 13  # position_O (3), velocity_O (3), quaternion B -> O (w, x, y, z), omega_B (3)
 STATE_SIZE = BODY_SIZE + 3  # and the surface deflections (aileron, elevator, rudder)

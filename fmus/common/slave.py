@@ -18,6 +18,7 @@ from operator import attrgetter
 from typing import Any
 from xml.etree.ElementTree import Element
 
+import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, String
@@ -47,7 +48,7 @@ class RoleSlave(Fmi2Slave):
         self._units: dict[str, str] = {}
         self._name_type: dict[int, tuple[str, str]] = {}  # value reference -> (name, type)
         self._getters: dict[tuple[int, ...], Any] = {}
-        self._setters: dict[tuple[int, ...], list[str]] = {}
+        self._setters: dict[tuple[int, ...], Any] = {}
         for p in self.model_class.PARAMETERS:
             self._register(p.name, p.type, "parameter", p.unit, p.description)
         for v in contract["variables"]:
@@ -76,26 +77,45 @@ class RoleSlave(Fmi2Slave):
         if type_ == "Real":
             self._units[name] = unit or "1"
 
-    # Fast value access: the master asks for the same value references every step, so
-    # one C-level attrgetter per reference list replaces pythonfmu's per-variable loop.
+    # Fast value access: the master asks for the same value references every step. A
+    # list of outputs (or of inputs) is one indexed copy of the model's array; anything
+    # else (parameters) goes through the attributes.
     def _get(self, vrs: list[int], type_: str) -> list[Any]:
         key = tuple(vrs)
         getter = self._getters.get(key)
         if getter is None:
             names = [self._checked_name(vr, type_) for vr in vrs]
-            getter = attrgetter(*names) if names else (lambda model: ())
+            getter = self._positions(names, self.model.OUTPUTS)
+            if getter is None:
+                getter = attrgetter(*names) if names else (lambda model: ())
             self._getters[key] = getter
+        if isinstance(getter, np.ndarray):
+            return self.model.outputs[getter].tolist()
         values = getter(self.model)
         return list(values) if len(vrs) != 1 else [values]
 
     def _set(self, vrs: list[int], values: list[Any], type_: str) -> None:
         key = tuple(vrs)
-        names = self._setters.get(key)
-        if names is None:
-            names = self._setters[key] = [self._checked_name(vr, type_) for vr in vrs]
+        setter = self._setters.get(key)
+        if setter is None:
+            names = [self._checked_name(vr, type_) for vr in vrs]
+            setter = self._positions(names, self.model.INPUTS)
+            if setter is None:
+                setter = names
+            self._setters[key] = setter
         model = self.model
-        for name, value in zip(names, values, strict=True):
+        if isinstance(setter, np.ndarray):
+            model.inputs[setter] = values
+            return
+        for name, value in zip(setter, values, strict=True):
             setattr(model, name, value)
+
+    @staticmethod
+    def _positions(names: list[str], ports: tuple[str, ...]) -> np.ndarray | None:
+        """Positions of ``names`` in the model's inputs or outputs, if all are there."""
+        if not names or not all(n in ports for n in names):
+            return None
+        return np.asarray([ports.index(n) for n in names], dtype=np.intp)
 
     def _checked_name(self, vr: int, type_: str) -> str:
         name, actual = self._name_type[vr]

@@ -24,6 +24,7 @@ MASS = 36.8  # kg
 # Inertia tensor in B: [[JX, 0, JXZ], [0, JY, 0], [JXZ, 0, JZ]] kg m2. The off-diagonal
 # entry of the tensor is +0.47 (Jxz = -0.47 in the J = [.., -Jxz; ..] notation).
 JX, JY, JZ, JXZ = 25.0, 32.0, 56.0, 0.47  # kg m2
+DET_XZ = JX * JZ - JXZ * JXZ  # kg2 m4, determinant of the x-z block of the inertia tensor
 SPAN = 5.5  # m, reference span b
 AREA = 3.0  # m2, reference area S
 CHORD = AREA / SPAN  # m, reference chord c

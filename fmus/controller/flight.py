@@ -29,8 +29,9 @@ import math
 
 from numba import njit
 
-from ..aircraft.aero import AREA, CHORD, SPAN, coefficients
-from ..aircraft.model import DET_XZ, JX, JXZ, JY, JZ, LIMITS, rotation
+from ..aircraft.aero import coefficients
+from ..aircraft.model import rotation
+from ..common.vehicle import AREA, CHORD, DEFLECTION_LIMITS, DET_XZ, JX, JXZ, JY, JZ, SPAN
 from .numerics import Mat, Vec, add, cross, dot, mat_t_vec, scale, solve, sub
 
 
@@ -108,9 +109,9 @@ def allocate(nu_omega: Vec, omega: Vec, airspeed: float, rho: float, alpha: floa
     elevator = sub(_moment_coefficients(alpha, beta, p_hat, q_hat, r_hat, 0.0, 1.0, 0.0), base)
     rudder = sub(_moment_coefficients(alpha, beta, p_hat, q_hat, r_hat, 0.0, 0.0, 1.0), base)
     da, de, dr = solve(aileron, elevator, rudder, sub(wanted, base))
-    da = min(max(da, -LIMITS[0]), LIMITS[0])
-    de = min(max(de, -LIMITS[1]), LIMITS[1])
-    dr = min(max(dr, -LIMITS[2]), LIMITS[2])
+    da = min(max(da, -DEFLECTION_LIMITS[0]), DEFLECTION_LIMITS[0])
+    de = min(max(de, -DEFLECTION_LIMITS[1]), DEFLECTION_LIMITS[1])
+    dr = min(max(dr, -DEFLECTION_LIMITS[2]), DEFLECTION_LIMITS[2])
     produced = add(add(add(base, scale(da, aileron)), scale(de, elevator)), scale(dr, rudder))
     achieved = _inertia_solve(sub((produced[0] * lever[0], produced[1] * lever[1],
                                    produced[2] * lever[2]), gyro))

@@ -23,7 +23,8 @@ import math
 
 from numba import njit
 
-from ..aircraft.aero import AREA, coefficients
+from ..aircraft.aero import coefficients
+from ..common.vehicle import AREA
 from .numerics import Mat, Vec, mat_vec, scale, unit
 
 G = 9.81  # m/s2

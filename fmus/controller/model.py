@@ -45,11 +45,10 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from ..aircraft.model import MASS
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.roles import role_variables
-from ..tether_winch.model import SPEED_MIN
+from ..common.vehicle import DRUM_RADIUS, MASS, REEL_SPEED_MIN
 from .flight import allocate, bank_angle, body_rate_command, reference_model
 from .guidance import (
     angle_rates,
@@ -209,7 +208,6 @@ class PumpingCycleController(Ports):
         Parameter("tether_length_floor", 200.0, "m", "winch: no reeling in below this length "
                   "(floor 0 m/s in every mode)"),
         Parameter("torque_limit", 400.0, "N.m", "drum torque limit"),
-        Parameter("drum_radius", 0.1, "m", "winch drum radius (must match the winch)"),
         Parameter("initial_mode", LAUNCH, "1", "flight mode at t = 0 (0 launch, 4 transition "
                   "to traction)", "Integer"),
     )
@@ -252,7 +250,7 @@ def reset(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np
     state[State.force_set] = params[Param.force_set_retraction]
     state[State.airspeed] = inputs[Input.airspeed]
     outputs[:] = 0.0
-    outputs[Output.winch_torque_cmd] = -params[Param.drum_radius] * state[State.force_set]
+    outputs[Output.winch_torque_cmd] = -DRUM_RADIUS * state[State.force_set]
     outputs[Output.path_elevation] = state[State.phi_r]
     publish(params, state, outputs)
 
@@ -278,7 +276,7 @@ def advance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: 
                            state[State.force_set], inputs[Input.reel_speed],
                            reel_speed_floor(params, inputs, state[State.mode]), accel_max,
                            params[Param.kp], params[Param.ki], params[Param.torque_limit],
-                           params[Param.drum_radius])
+                           DRUM_RADIUS)
     state[State.integral] = integral
     outputs[Output.delta_a_cmd] = da
     outputs[Output.delta_e_cmd] = de
@@ -523,4 +521,4 @@ def reel_speed_floor(params: np.ndarray, inputs: np.ndarray, mode: float) -> flo
         return params[Param.reel_speed_min_traction]
     if mode == TO_TRACTION:
         return params[Param.reel_speed_min_transition]
-    return SPEED_MIN
+    return REEL_SPEED_MIN

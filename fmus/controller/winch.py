@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from ..tether_winch.model import ACCEL_LIMIT, FRICTION, INERTIA  # the feed-forward's drum model
+from ..common.vehicle import DRUM_FRICTION, DRUM_INERTIA, REEL_ACCEL_LIMIT
 
 SPEED_GAIN = 2.0  # 1/s, bandwidth of the reel-speed floor loop
 
@@ -39,14 +39,14 @@ def torque(integral: float, h: float, force_ground: float, force_set: float, ree
     the reel-out acceleration (m/s2) the PI part may ask for.
     """
     r = drum_radius
-    bound = INERTIA * ACCEL_LIMIT / r  # N m, PI torque at the acceleration limit
+    bound = DRUM_INERTIA * REEL_ACCEL_LIMIT / r  # N m, PI torque at the acceleration limit
     error = force_ground - force_set
-    floor = INERTIA / r * SPEED_GAIN * (speed_min - reel_speed)
-    ceiling = min(INERTIA / r * accel_max, bound)
+    floor = DRUM_INERTIA / r * SPEED_GAIN * (speed_min - reel_speed)
+    ceiling = min(DRUM_INERTIA / r * accel_max, bound)
     candidate = integral + ki * error * h
     unbounded = kp * error + candidate
     if (-bound < unbounded < ceiling and unbounded > floor) or abs(candidate) < abs(integral):
         integral = candidate
     pi = min(max(min(kp * error + integral, ceiling), floor, -bound), bound)
-    tau = -r * force_ground + FRICTION * reel_speed / r + pi
+    tau = -r * force_ground + DRUM_FRICTION * reel_speed / r + pi
     return min(max(tau, -torque_limit), torque_limit), integral

@@ -75,9 +75,6 @@ from ..common.vehicle import (
 )
 from ..wind.model import shear_speed
 
-# the controller imports these names from here
-ACCEL_LIMIT, FRICTION, INERTIA, SPEED_MIN = (REEL_ACCEL_LIMIT, DRUM_FRICTION, DRUM_INERTIA,
-                                             REEL_SPEED_MIN)
 STABILITY_MARGIN = 0.5  # sub-step as a fraction of the stability limit
 # Planes of the tether array (5, n_s + 1, 3), rows j in O: the positions and velocities of
 # the points 0 (ground) .. n_s (kite); per segment j (rows 0 .. n_s - 1) the tension force
@@ -112,7 +109,8 @@ class ParticleTetherWinch(Ports):
                   minimum=0.1, maximum=1e4),
         Parameter("segments", 5, "1", "tether segments n_s (n_s - 1 integrated particles)",
                   "Integer", minimum=2, maximum=100),
-        Parameter("drum_radius", DRUM_RADIUS, "m", "winch drum radius", minimum=0.01, maximum=2.0),
+        Parameter("drum_radius", DRUM_RADIUS, "m", "winch drum radius (the controller's model "
+                  "of the winch assumes vehicle.DRUM_RADIUS)", minimum=0.01, maximum=2.0),
         Parameter("brake", False, "1", "drum held by its brake: the length stays fixed",
                   "Boolean"),
         Parameter("rho", 1.225, "kg/m3", "air density (0 switches off the tether drag)",
