@@ -480,8 +480,8 @@ def test_avoidance_drops_the_tension_keeps_the_path_and_resumes_traction(fmu_dir
     traction = t[modes == TRACTION]
     start = round(float(traction[0] + 0.4 * (traction[-1] - traction[0])), 1)
     overrides = ["stop_time=" + str(start + 12.0), "logging.interval=0.01",
-                 f"components.monitor.parameters.forced_start={start}",
-                 f"components.monitor.parameters.forced_stop={start + 0.5}"]
+                 f"manipulators=[{{override: controller.upset_flag, value: true, start: {start}, "
+                 f"stop: {start + 0.5}}}]"]
     run = System(load_scenario("default", overrides), fmu_dir).run()
     assert run.summary["status"] == "ok", run.summary["error"]
     t = run.time

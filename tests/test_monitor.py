@@ -1,4 +1,4 @@
-"""The monitor's threshold predictor on the role arrays: score, forced window, layout."""
+"""The monitor's threshold predictor on the role arrays: score and layout."""
 
 from __future__ import annotations
 
@@ -18,19 +18,6 @@ def test_threshold_refers_to_the_larger_of_set_point_and_reference() -> None:
     monitor.tether_force_ground = 1800.0
     monitor.step(0.0, 0.01)
     assert monitor.upset_score == pytest.approx(1800.0 / 1760.0 - 1.0) and monitor.upset_flag
-
-
-def test_flag_is_forced_on_inside_the_window_only() -> None:
-    monitor = Monitor()
-    monitor.forced_start, monitor.forced_stop = 0.5, 1.0
-    monitor.tether_force_set, monitor.tether_force_ground = 1000.0, 500.0
-    monitor.initialize()
-    flags = {}
-    for k in range(150):
-        monitor.step(0.01 * k, 0.01)
-        flags[k + 1] = monitor.upset_flag
-    assert [k for k, flag in flags.items() if flag] == list(range(50, 100))
-    assert monitor.upset_score == pytest.approx(500.0 / 1100.0 - 1.0)  # not forced
 
 
 def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:

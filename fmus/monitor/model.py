@@ -1,9 +1,5 @@
 """Upset predictor of the ``monitor`` role: threshold rule or trained SVM (paper step B).
 
-``forced_start`` < ``forced_stop``: the flag is also forced on over that time
-window (after the predictor's own decision), so a scenario can order the
-avoidance manoeuvre at a chosen time.
-
 ``model_path`` empty (default): the paper's threshold predictor. The score is
 the ground tension relative to the raised set point minus one,
 F_t / (F_ref (1 + q)) - 1 with F_ref = max(F_set, ``force_reference``); the
@@ -57,7 +53,7 @@ _GRID_TOL = 1e-6  # a time is on the sample grid when |t f_s - round(t f_s)| is 
 # Positions in the role arrays (contract order, tests/test_monitor.py checks them).
 IN_WIND, IN_DIRECTION, IN_FORCE, IN_FORCE_SET = 0, 3, 5, 8
 OUT_FLAG, OUT_SCORE = 0, 1
-MARGIN, REFERENCE, FORCED_START, FORCED_STOP = range(4)  # the settings array
+MARGIN, REFERENCE = range(2)  # the settings array
 
 
 class Monitor(Ports):
@@ -72,9 +68,6 @@ class Monitor(Ports):
         Parameter("force_reference", 0.0, "N", "the threshold refers to max(F_set, this): the "
                   "traction set point gives the paper's F_t,set + q in every flight phase "
                   "(0: the current set point)", minimum=0.0, maximum=1e6),
-        Parameter("forced_start", 0.0, "s", "the flag is forced on from this time ..."),
-        Parameter("forced_stop", 0.0, "s", "... until this time (a scenario's time table for "
-                  "the avoidance manoeuvre; start = stop: never)"),
     )
 
     def __init__(self) -> None:
@@ -84,8 +77,7 @@ class Monitor(Ports):
         self._svm: SvmModel | None = None
 
     def initialize(self) -> None:
-        self._settings = np.array([self.margin, self.force_reference, self.forced_start,
-                                   self.forced_stop], dtype=float)
+        self._settings = np.array([self.margin, self.force_reference], dtype=float)
         if not self.model_path:
             self._svm = None
             _threshold(self.inputs, self.outputs, self._settings)
@@ -119,10 +111,9 @@ class Monitor(Ports):
 
     def step(self, t: float, h: float) -> None:
         if self._svm is None:
-            _threshold_step(self.inputs, self.outputs, self._settings, t + h)
+            _threshold(self.inputs, self.outputs, self._settings)
             return
         self._predict(t, h, self._svm)
-        _force(self.outputs, self._settings, t + h)
 
     def _predict(self, t: float, h: float, svm: SvmModel) -> None:
         rate = svm.sample_rate
@@ -170,18 +161,3 @@ def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray) ->
     score = inputs[IN_FORCE] / max(threshold, 1e-9) - 1.0
     outputs[OUT_SCORE] = score
     outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
-
-
-@njit(cache=True)
-def _force(outputs: np.ndarray, settings: np.ndarray, time: float) -> None:
-    """The flag forced on at ``time`` inside the scenario's window [start, stop)."""
-    if settings[FORCED_START] <= time < settings[FORCED_STOP]:
-        outputs[OUT_FLAG] = 1.0
-
-
-@njit(cache=True)
-def _threshold_step(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray,
-                    time: float) -> None:
-    """A step of the threshold predictor to ``time``, with the forced window."""
-    _threshold(inputs, outputs, settings)
-    _force(outputs, settings, time)
