@@ -33,6 +33,8 @@ LIBCOSIM = """
 import os, sys, time
 from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy._internal import get_last_error_message
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+log_output_level(CosimLogLevel.ERROR)
 execution = CosimExecution.from_ssp_file(ssp_path=sys.argv[1], step_size=10_000_000)
 started = time.perf_counter()
 ok = execution.simulate_until(target_time=int(float(sys.argv[2]) * 1e9))
@@ -69,7 +71,7 @@ def libcosim(repeat: int) -> str:
                                  capture_output=True, text=True, timeout=600)
             if run.returncode or not run.stdout.strip():
                 return f"failed: {run.stderr.strip().splitlines()[-1:]}"
-            wall, reached, status = run.stdout.split(maxsplit=2)
+            wall, reached, status = run.stdout.strip().splitlines()[-1].split(maxsplit=2)
             outcomes.append((float(wall), float(reached), status))
     wall, reached, status = min(outcomes)
     if abs(reached - STOP) > 1e-6:
@@ -96,7 +98,10 @@ def main() -> int:
     fmu_steps = steps * (3 + 0.1)  # the wind steps every 10th communication step
     print(f"  in-process master {(in_process - floor) / steps * 1e6:6.1f} us per base step, "
           f"FMI + master {(fmi - floor) / fmu_steps * 1e6:6.1f} us per FMU-step")
-    print(f"libcosim, exported SSP (no noise inputs): {libcosim(args.repeat)}")
+    cosim = libcosim(args.repeat)
+    ratio = f", {float(cosim.split()[0]) / in_process:.0f} x in process" \
+        if cosim.endswith("wall") else ""
+    print(f"libcosim, exported SSP (no noise inputs): {cosim}{ratio}")
     print(f"(benchmark wall {time.perf_counter() - started:.0f} s)")
     return 0
 

@@ -22,7 +22,7 @@ import time
 from typing import Any
 
 import plain_loop
-from plain_loop import best_of
+from plain_loop import best_of, timer_cost
 
 from kiteguard.fmus.monitor.model import Monitor
 from kiteguard.orchestrator.master import System
@@ -69,16 +69,6 @@ def record(scenario: str, seed: int) -> dict[str, Trace]:
     return traces
 
 
-def timer_cost(n: int = 100_000) -> float:
-    """Mean cost (s) of the two perf_counter calls around a step."""
-    clock = time.perf_counter
-    spent = 0.0
-    for _ in range(n):
-        started = clock()
-        spent += clock() - started
-    return spent / n
-
-
 def step_cost(cls: type, trace: Trace) -> float:
     """Mean wall time (s) of ``step`` of a fresh ``cls`` model replaying ``trace``."""
     model = cls()
@@ -120,7 +110,7 @@ def main() -> int:
           f"inputs in model.inputs:")
     for role in PLANT:
         trace = traces[role]
-        cost = min(step_cost(plain_loop.MODELS[role], trace) for _ in range(args.repeat))
+        cost = min(step_cost(builtin_model_class(role), trace) for _ in range(args.repeat))
         h = trace["steps"][0][1]
         print(f"  {role:13s} {(cost - overhead) * 1e6:6.2f} us/step  "
               f"({len(trace['steps'])} steps of {h:g} s)")

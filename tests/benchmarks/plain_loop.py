@@ -21,7 +21,8 @@ from kiteguard.orchestrator.theta import theta_from_seed
 
 def models_alone(scenario_name: str, stop: float, seed: int = 0,
                  classes: dict[str, type] | None = None) -> dict[str, float]:
-    """Wall time (s) of each plain model's ``step`` over ``stop`` s of the scenario.
+    """Wall time (s) of each plain model's ``step`` over ``stop`` s of the scenario (the
+    timer's own cost taken off).
 
     ``classes`` replaces the built-in model class of a role (e.g. to record its inputs).
     """
@@ -56,7 +57,7 @@ def models_alone(scenario_name: str, stop: float, seed: int = 0,
         model.initialize()
         bus[out] = model.outputs
     spent = dict.fromkeys(models, 0.0)
-    clock = time.perf_counter
+    clock, tick = time.perf_counter, timer_cost()
     for i in range(round(stop / h)):
         bus[0:3] = theta[int(i * h * NOISE_RATE + 1e-9)]
         for role, model in models.items():
@@ -66,9 +67,19 @@ def models_alone(scenario_name: str, stop: float, seed: int = 0,
             model.inputs[to] = bus[source]
             started = clock()
             model.step(i * h, every[role] * h)
-            spent[role] += clock() - started
+            spent[role] += clock() - started - tick
             bus[out] = model.outputs
     return spent
+
+
+def timer_cost(n: int = 100_000) -> float:
+    """Mean cost (s) of the two perf_counter calls around a step, taken off each step."""
+    clock = time.perf_counter
+    spent = 0.0
+    for _ in range(n):
+        started = clock()
+        spent += clock() - started
+    return spent / n
 
 
 def best_of(repeat: int, scenario_name: str, stop: float, seed: int = 0) -> dict[str, float]:
