@@ -123,7 +123,7 @@ class System:
         self._start = np.zeros(len(self.columns))
         for slave in self.slaves:
             for v in role_variables(slave.role, "output"):
-                start = slave.output_start(v["name"])
+                start = slave.start_value(v["name"])
                 if start is not None:
                     self._start[self._where[f"{slave.role}.{v['name']}"]] = start
 
@@ -151,7 +151,7 @@ class System:
             elif src is not None:
                 wired.append((name, self._slot(float(src))))
             elif isinstance(slave, InProcessSlave) or name in overridden:
-                wired.append((name, self._slot(slave.input_start(name) or 0.0)))
+                wired.append((name, self._slot(slave.start_value(name) or 0.0)))
         return wired
 
     # -- running --------------------------------------------------------------------------

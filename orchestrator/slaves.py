@@ -51,18 +51,9 @@ class FmuSlave:
         self._constants: list[tuple[str, int, Any]] = []
         self.index_of: dict[str, tuple[Any, int]] = {}  # input -> (bus-index array, position)
 
-    def output_start(self, name: str) -> float | None:
-        """Start value of role output ``name`` in SI, if the FMU declares one."""
-        vmap = self.component.fmu_name(name)
-        start = self._start[vmap.name]
-        if start is None:
-            return None
-        value = float(start in (True, "true", "1")) if self._type[vmap.name] == "Boolean" \
-            else float(start)
-        return (value - vmap.offset) / vmap.scale
-
-    def input_start(self, name: str) -> float | None:
-        """Start value of role input ``name`` in SI (what an unconnected input keeps)."""
+    def start_value(self, name: str) -> float | None:
+        """Start value of role variable ``name`` in SI, if the FMU declares one (an
+        unconnected input keeps it)."""
         vmap = self.component.fmu_name(name)
         start = self._start[vmap.name]
         if start is None:
@@ -149,13 +140,13 @@ class InProcessSlave:
         self._failure = ""
         self.index_of: dict[str, tuple[Any, int]] = {}
 
-    def output_start(self, name: str) -> float:
-        """The model's value of output ``name`` before initialisation."""
-        return float(self.model.outputs[self.model.output_index(name)])
-
-    def input_start(self, name: str) -> float:
-        """The model's own value of input ``name`` (an unconnected input keeps it)."""
-        return float(self.model.inputs[self.model.input_index(name)])
+    def start_value(self, name: str) -> float:
+        """The model's own value of role variable ``name`` before initialisation (an
+        unconnected input keeps it)."""
+        model = self.model
+        if name in model.OUTPUTS:
+            return float(model.outputs[model.output_index(name)])
+        return float(model.inputs[model.input_index(name)])
 
     def lay_out(self, builder: PlanBuilder, inputs: Wired, outputs: Wired, every: int) -> None:
         """Add this slave's record; ``inputs`` must cover every role input, in order."""
