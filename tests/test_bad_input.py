@@ -45,6 +45,8 @@ VALUES: list[tuple[tuple[str, ...], list]] = [
     (("components", "tether_winch", "parameters", "length0"), [NAN, INF, "far", [1.0], None,
                                                                -3.0, 0.0, 1e7]),
     (("components", "tether_winch", "parameters", "segments"), [0, 1, 10**6, 2.5]),
+    (("components", "controller", "parameters", "initial_mode"), [99, -1, 5, 1.0]),
+    (("components", "controller", "parameters", "omega_0r"), [0.0, -0.05, 1e3]),
     (("components", "monitor", "parameters", "model_path"), ["/no/such/model.json",
                                                              "relative.json", 3]),
     (("components", "aircraft", "parameters", "position0_O_z"), [NAN, -INF, "high", {}]),

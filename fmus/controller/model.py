@@ -128,88 +128,136 @@ class PumpingCycleController(Ports):
     ROLE = "controller"
     PARAMETERS = (
         Parameter("wind_direction", 0.0, "rad", "mean wind direction the path is aligned with "
-                  "(towards, clockwise from north)"),
-        Parameter("rho", 1.225, "kg/m3", "air density of the inversion"),
+                  "(towards, clockwise from north)",
+                  minimum=-7.0, maximum=7.0),
+        Parameter("rho", 1.225, "kg/m3", "air density of the inversion",
+                  minimum=0.0, maximum=2.0),
         # path and cycle
-        Parameter("path_width", 200.0, "m", "lemniscate half-width b r (arc length)"),
-        Parameter("path_height", 120.0, "m", "lemniscate parameter a r (arc length)"),
+        Parameter("path_width", 200.0, "m", "lemniscate half-width b r (arc length)",
+                  minimum=1.0, maximum=2000.0),
+        Parameter("path_height", 120.0, "m", "lemniscate parameter a r (arc length)",
+                  minimum=1.0, maximum=2000.0),
         Parameter("path_direction", -1, "1", "-1: fly the figure towards falling s (down in "
                   "the middle, and the re-entry heads upwind like the retraction); +1: rising s",
-                  "Integer"),
-        Parameter("phi_0", 75.0 * DEG, "rad", "path elevation at the start of the transition"),
-        Parameter("phi_set", 30.0 * DEG, "rad", "path elevation in traction"),
-        Parameter("omega_0r", 0.05, "rad/s", "bandwidth of the path rotation"),
-        Parameter("tether_length_max", 800.0, "m", "tether length that ends the traction"),
+                  "Integer",
+                  minimum=-1, maximum=1),
+        Parameter("phi_0", 75.0 * DEG, "rad", "path elevation at the start of the transition",
+                  minimum=0.0, maximum=math.pi / 2),
+        Parameter("phi_set", 30.0 * DEG, "rad", "path elevation in traction",
+                  minimum=0.0, maximum=math.pi / 2),
+        Parameter("omega_0r", 0.05, "rad/s", "bandwidth of the path rotation",
+                  minimum=1e-4, maximum=10.0),
+        Parameter("tether_length_max", 800.0, "m", "tether length that ends the traction",
+                  minimum=1.0, maximum=1e4),
         Parameter("tether_length_limit", 850.0, "m", "retraction starts wherever the aircraft "
                   "is once the tether reaches this length (an aircraft off the path may never "
-                  "reach the trigger points)"),
-        Parameter("tether_length_min", 350.0, "m", "tether length at the re-entry waypoint"),
+                  "reach the trigger points)",
+                  minimum=1.0, maximum=1e4),
+        Parameter("tether_length_min", 350.0, "m", "tether length at the re-entry waypoint",
+                  minimum=1.0, maximum=1e4),
         Parameter("transition_end", 0.9, "1", "fraction of the path rotation (and of the "
-                  "set-point rise) after which the transition counts as traction"),
+                  "set-point rise) after which the transition counts as traction",
+                  minimum=0.0, maximum=1.0),
         # set points
-        Parameter("force_set_traction", 1600.0, "N", "tether force set point in traction"),
-        Parameter("force_set_retraction", 200.0, "N", "tether force set point in retraction"),
-        Parameter("force_set_avoidance", 10.0, "N", "set point while an upset is predicted"),
-        Parameter("force_set_bandwidth", 0.5, "rad/s", "set-point filter between phases"),
+        Parameter("force_set_traction", 1600.0, "N", "tether force set point in traction",
+                  minimum=0.0, maximum=1e5),
+        Parameter("force_set_retraction", 200.0, "N", "tether force set point in retraction",
+                  minimum=0.0, maximum=1e5),
+        Parameter("force_set_avoidance", 10.0, "N", "set point while an upset is predicted",
+                  minimum=0.0, maximum=1e5),
+        Parameter("force_set_bandwidth", 0.5, "rad/s", "set-point filter between phases",
+                  minimum=1e-3, maximum=1e12),
         Parameter("avoidance_exit_force", 60.0, "N", "the avoidance ends once the flag is "
-                  "clear and the ground tension is at or below this"),
-        Parameter("avoidance_bandwidth", 4.0, "rad/s", "set-point filter of the avoidance drop"),
+                  "clear and the ground tension is at or below this",
+                  minimum=0.0, maximum=1e5),
+        Parameter("avoidance_bandwidth", 4.0, "rad/s", "set-point filter of the avoidance drop",
+                  minimum=1e-3, maximum=1e12),
         Parameter("alpha_traction", 5.0 * DEG, "rad", "traction: mean angle-of-attack set "
-                  "point the force margin adapts to (lift reserve for the turns)"),
+                  "point the force margin adapts to (lift reserve for the turns)",
+                  minimum=-math.pi / 4, maximum=math.pi / 4),
         Parameter("margin_gain", 0.5, "1/(rad.s)", "traction: adaptation rate of the force "
-                  "margin"),
-        Parameter("margin_limit", 0.2, "1", "traction: |force margin| limit"),
+                  "margin",
+                  minimum=0.0, maximum=100.0),
+        Parameter("margin_limit", 0.2, "1", "traction: |force margin| limit",
+                  minimum=0.0, maximum=1.0),
         Parameter("force_excess_gain", 0.5, "1", "traction: the path loop asks for this "
                   "much less force per N of ground tension above the set point (the wing "
-                  "sheds a load peak faster than the acceleration-limited winch)"),
+                  "sheds a load peak faster than the acceleration-limited winch)",
+                  minimum=0.0, maximum=10.0),
         Parameter("airspeed_reserve_gain", 1.0, "1/s", "traction: where the path loop needs "
                   "more lift than C_L(alpha_max), the winch slows the reel-out at this gain "
-                  "times the airspeed missing (0: off)"),
+                  "times the airspeed missing (0: off)",
+                  minimum=0.0, maximum=100.0),
         Parameter("airspeed_reserve_tension", 1.1, "1", "traction: the airspeed reserve acts "
                   "only while the ground tension is at most this times F_set (above, the "
-                  "tension has priority and the winch may reel out)"),
-        Parameter("launch_throttle", 1.0, "1", "propeller throttle in launch"),
+                  "tension has priority and the winch may reel out)",
+                  minimum=0.0, maximum=10.0),
+        Parameter("launch_throttle", 1.0, "1", "propeller throttle in launch",
+                  minimum=0.0, maximum=1.0),
         # guidance and path loop
-        Parameter("lookahead", 60.0, "m", "intercept distance delta_0 r of the traction guidance"),
+        Parameter("lookahead", 60.0, "m", "intercept distance delta_0 r of the traction guidance",
+                  minimum=1.0, maximum=1e4),
         Parameter("lookahead_line", 100.0, "m", "look-ahead distance of the straight-line "
-                  "guidance"),
-        Parameter("k_chi", 1.5, "1/s", "course gain"),
-        Parameter("k_gamma", 1.0, "1/s", "path-angle gain"),
+                  "guidance",
+                  minimum=1.0, maximum=1e4),
+        Parameter("k_chi", 1.5, "1/s", "course gain",
+                  minimum=0.0, maximum=100.0),
+        Parameter("k_gamma", 1.0, "1/s", "path-angle gain",
+                  minimum=0.0, maximum=100.0),
         Parameter("airspeed_bandwidth", 2.0, "rad/s", "low-pass of the airspeed in the "
                   "inversion: above it the wing keeps its natural force-speed damping of the "
-                  "tether's axial mode (about 1 Hz) instead of cancelling it"),
-        Parameter("alpha_max", 9.0 * DEG, "rad", "largest angle-of-attack set point"),
+                  "tether's axial mode (about 1 Hz) instead of cancelling it",
+                  minimum=1e-3, maximum=1e12),
+        Parameter("alpha_max", 9.0 * DEG, "rad", "largest angle-of-attack set point",
+                  minimum=-math.pi / 4, maximum=math.pi / 4),
         Parameter("lift_priority_alpha", 10.0 * DEG, "rad", "the tension gives way to the "
                   "commanded turn only where the inversion needs more lift than C_L at this "
                   "angle; above alpha_max the set point saturates first and the winch holds "
                   "the tension (giving way earlier left the slow wing without tension and "
-                  "airspeed in the transition)"),
-        Parameter("bank_max_traction", 80.0 * DEG, "rad", "bank limit in traction"),
-        Parameter("bank_max_retraction", 45.0 * DEG, "rad", "bank limit outside traction"),
+                  "airspeed in the transition)",
+                  minimum=-math.pi / 4, maximum=math.pi / 2),
+        Parameter("bank_max_traction", 80.0 * DEG, "rad", "bank limit in traction",
+                  minimum=0.0, maximum=math.pi / 2),
+        Parameter("bank_max_retraction", 45.0 * DEG, "rad", "bank limit outside traction",
+                  minimum=0.0, maximum=math.pi / 2),
         # attitude and rate loops
-        Parameter("omega_attitude", 8.0, "rad/s", "bandwidth of the attitude reference models"),
-        Parameter("k_attitude", 4.0, "1/s", "attitude error gain"),
-        Parameter("k_beta", 2.0, "1/s", "sideslip gain"),
-        Parameter("rate_limit", 50.0 * DEG, "rad/s", "body-rate command limit"),
+        Parameter("omega_attitude", 8.0, "rad/s", "bandwidth of the attitude reference models",
+                  minimum=1e-3, maximum=1e3),
+        Parameter("k_attitude", 4.0, "1/s", "attitude error gain",
+                  minimum=0.0, maximum=1e3),
+        Parameter("k_beta", 2.0, "1/s", "sideslip gain",
+                  minimum=0.0, maximum=1e3),
+        Parameter("rate_limit", 50.0 * DEG, "rad/s", "body-rate command limit",
+                  minimum=1e-3, maximum=100.0),
         Parameter("bank_rate_limit", 30.0 * DEG, "rad/s", "rate limit of the bank reference "
-                  "(below the body-rate limit, so the roll can follow it)"),
+                  "(below the body-rate limit, so the roll can follow it)",
+                  minimum=1e-3, maximum=100.0),
         Parameter("accel_bandwidth", 2.0, "rad/s", "low-pass of the along-tether part of "
                   "the measured acceleration in the kinematic inversion (the body does not "
-                  "follow the swing on the tether's axial mode, so the lift damps it)"),
-        Parameter("k_rate", 15.0, "1/s", "rate-loop gain"),
+                  "follow the swing on the tether's axial mode, so the lift damps it)",
+                  minimum=1e-3, maximum=1e12),
+        Parameter("k_rate", 15.0, "1/s", "rate-loop gain",
+                  minimum=0.0, maximum=1e3),
         # winch
-        Parameter("kp", 0.1, "m", "winch: torque per N of ground force error"),
-        Parameter("ki", 0.03, "m/s", "winch: integral gain on the ground force error"),
+        Parameter("kp", 0.1, "m", "winch: torque per N of ground force error",
+                  minimum=0.0, maximum=100.0),
+        Parameter("ki", 0.03, "m/s", "winch: integral gain on the ground force error",
+                  minimum=0.0, maximum=100.0),
         Parameter("reel_speed_min_traction", -5.0, "m/s", "winch: reel-speed floor in "
-                  "traction"),
+                  "traction",
+                  minimum=-20.0, maximum=0.0),
         Parameter("reel_speed_min_transition", -8.0, "m/s", "winch: reel-speed floor in the "
                   "transition to traction (reeling in keeps the tension and the airspeed while "
-                  "the slow wing climbs to the rotated path)"),
+                  "the slow wing climbs to the rotated path)",
+                  minimum=-20.0, maximum=0.0),
         Parameter("tether_length_floor", 200.0, "m", "winch: no reeling in below this length "
-                  "(floor 0 m/s in every mode)"),
-        Parameter("torque_limit", 400.0, "N.m", "drum torque limit"),
+                  "(floor 0 m/s in every mode)",
+                  minimum=0.0, maximum=1e4),
+        Parameter("torque_limit", 400.0, "N.m", "drum torque limit",
+                  minimum=0.0, maximum=1e5),
         Parameter("initial_mode", LAUNCH, "1", "flight mode at t = 0 (0 launch, 4 transition "
-                  "to traction)", "Integer"),
+                  "to traction)", "Integer",
+                  minimum=0, maximum=4),
     )
 
 
