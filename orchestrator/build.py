@@ -99,11 +99,32 @@ _DICT_GUARD = ("# Balances pythonfmu 0.7.0's extra Py_DECREF of this module's __
 
 
 def _build_all(out: Path, digest: str) -> None:
-    with tempfile.TemporaryDirectory(prefix="kiteguard_build_") as tmp:
-        package = Path(tmp) / f"kiteguard_fmus_{digest}"
-        shutil.copytree(SOURCE_DIR, package, ignore=shutil.ignore_patterns("__pycache__"))
-        for role in roles():
-            _build_one(role, package, digest, fmu_path(role, out))
+    """Build from a copy of the sources in ``<cache_dir()>/build/<hash>``.
+
+    The builder instantiates each slave, which compiles its model's kernels; in a fixed
+    folder per source hash numba's cache keeps them, so a rebuild of unchanged sources
+    (another FMU folder, ``--force``) does not compile them again.
+    """
+    package = _build_sources(digest)
+    for role in roles():
+        _build_one(role, package, digest, fmu_path(role, out))
+
+
+def _build_sources(digest: str) -> Path:
+    """The bundled package ``kiteguard_fmus_<hash>``, copied once per source hash."""
+    folder = cache_dir() / "build" / digest
+    package = folder / f"kiteguard_fmus_{digest}"
+    if not package.is_dir():
+        folder.mkdir(parents=True, exist_ok=True)
+        scratch = Path(tempfile.mkdtemp(prefix=".copy-", dir=folder))
+        shutil.copytree(SOURCE_DIR, scratch / package.name,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        try:
+            os.rename(scratch / package.name, package)  # atomic: another build may have won
+        except OSError:
+            pass
+        shutil.rmtree(scratch, ignore_errors=True)
+    return package
 
 
 def _build_one(role: str, package: Path, digest: str, dest: Path) -> None:
