@@ -3,7 +3,8 @@
 All are functions of iid standard-normal ``u`` of shape (n, d), vectorised,
 in the convention of :mod:`kiteguard.analysis.subset`: failure when the
 response ``g(u) >= threshold``. Problems published as ``G(u) <= 0`` use
-``g = -G`` and threshold 0.
+``g = -G`` and threshold 0. ``scipy.stats`` and ``scipy.integrate`` are imported
+where a p_f needs them: at module level they would double every worker's start-up.
 """
 
 from __future__ import annotations
@@ -14,9 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.integrate import quad
 from scipy.special import gammaincc, log_ndtr, ndtr
-from scipy.stats import norm
 
 SQRT2 = math.sqrt(2.0)
 
@@ -62,6 +61,9 @@ def four_branch() -> Problem:
 
 def parabolic() -> Problem:
     """G = 5 - u2 - 0.5 (u1 - 0.1)^2, 2-D; p_f = 3.0163e-3 by 1-D quadrature (published 3.01e-3)."""
+    from scipy.integrate import quad
+    from scipy.stats import norm
+
     p_f, _ = quad(lambda x: norm.pdf(x) * norm.sf(5.0 - 0.5 * (x - 0.1) ** 2), -12.0, 12.0,
                   points=[-3.1, 3.3], limit=500)
     return Problem("parabolic", 2, lambda u: u[:, 1] + 0.5 * (u[:, 0] - 0.1) ** 2 - 5.0, 0.0,
@@ -79,9 +81,66 @@ def convex_linear() -> Problem:
     return Problem("convex_linear", 2, _convex_linear, 0.0, 4.90e-3, "published")
 
 
+def sphere(dimension: int = 200, beta: float = 4.7534) -> Problem:
+    """Outside of a sphere: g = |u|^2 >= chi2_d quantile, so p_f = Phi(-beta) exactly.
+
+    Every direction fails once the radius is large enough; the response has a
+    chi-square tail, and a chain must move the radius, a sum over all d inputs.
+    """
+    from scipy.stats import chi2
+
+    level = float(chi2.isf(ndtr(-beta), dimension))
+    return Problem("sphere", dimension, lambda u: np.einsum("ij,ij->i", u, u), level,
+                   float(chi2.sf(level, dimension)), "exact: chi-square(d) survival")
+
+
+def two_modes(dimension: int = 100, beta: float = 5.0) -> Problem:
+    """|sum(u)|/sqrt(d) >= beta: two opposite half-spaces no chain can cross; p_f = 2 Phi(-beta)."""
+    scale = 1.0 / math.sqrt(dimension)
+    return Problem("two_modes", dimension, lambda u: np.abs(u.sum(axis=1)) * scale, beta,
+                   float(2.0 * ndtr(-beta)), "exact: 2 Phi(-beta)")
+
+
+def paraboloid(dimension: int = 100, beta: float = 3.0, curvature: float = 0.05) -> Problem:
+    """u_d - (curvature/2) sum_{k<d} u_k^2 >= beta: a curved failure domain in high dimension.
+
+    The curvature term shifts the design point by ``curvature (d - 1) / 2``, so the
+    domain is far from a half-space; p_f = E[Phi(-beta - curvature X / 2)],
+    X ~ chi2_{d-1}, by 1-D quadrature.
+    """
+    from scipy.integrate import quad
+    from scipy.stats import chi2, norm
+
+    m = dimension - 1
+    p_f, _ = quad(lambda x: chi2.pdf(x, m) * norm.sf(beta + 0.5 * curvature * x), 0.0,
+                  math.inf, limit=500, epsabs=0.0, epsrel=1e-10)
+
+    def g(u: np.ndarray) -> np.ndarray:
+        rest = u[:, :-1]
+        return u[:, -1] - 0.5 * curvature * np.einsum("ij,ij->i", rest, rest)
+
+    return Problem("paraboloid", dimension, g, beta, float(p_f),
+                   "exact by quadrature over the chi-square(d-1) of the curved part")
+
+
+def hyperbolic(level: float = 9.0) -> Problem:
+    """u1 u2 >= level, 2-D: two curved modes (first and third quadrant).
+
+    p_f = 2 int_0^inf phi(x) Phi(-level/x) dx by quadrature.
+    """
+    from scipy.integrate import quad
+    from scipy.stats import norm
+
+    p_f, _ = quad(lambda x: norm.pdf(x) * norm.sf(level / x), 0.0, math.inf, limit=500,
+                  epsabs=0.0, epsrel=1e-10)
+    return Problem("hyperbolic", 2, lambda u: u[:, 0] * u[:, 1], level, float(2.0 * p_f),
+                   "exact by quadrature of Phi(-level/u1)")
+
+
 PROBLEMS: dict[str, Callable[..., Problem]] = {
     "linear": linear, "sum_of_exponentials": sum_of_exponentials, "four_branch": four_branch,
-    "parabolic": parabolic, "convex_linear": convex_linear,
+    "parabolic": parabolic, "convex_linear": convex_linear, "sphere": sphere,
+    "two_modes": two_modes, "paraboloid": paraboloid, "hyperbolic": hyperbolic,
 }
 
 
