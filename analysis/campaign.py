@@ -1,24 +1,24 @@
 """Monte Carlo campaign: one scenario over many seeds, and its per-cycle statistics.
 
 ``kiteguard mc SCENARIO --seeds N --out DIR`` runs the scenario once per seed
-(``first_seed`` .. ``first_seed + N - 1``) in local worker processes (each builds
-its :class:`~kiteguard.orchestrator.master.System` once and resets it per run)
-and appends each run's summary to ``DIR/runs.jsonl`` as soon as it completes;
-running again continues with the seeds not yet recorded (same settings required).
-``DIR/campaign.json`` holds :func:`statistics` of all recorded runs: the
-controller's acceptance figures (cycle power and duration, traction RMS errors,
-envelope, crashes) and the distribution of the per-cycle tether-force peaks,
-whose 0.99 quantile places the paper's threshold predictors (step B), and
-:func:`threshold_predictors`, how those predictors would have done on the campaign's
-cycles (open loop: the predictor flags, nothing reacts).
+(``first_seed`` .. ``first_seed + N - 1``) through the ensemble runner
+(:mod:`kiteguard.analysis.runner`: local sandboxes or Dask workers, a
+per-run wall-time limit, one record per run in ``DIR/records.jsonl`` as it
+completes; ``--resume`` continues with the seeds not yet recorded, same
+settings required). ``DIR/campaign.json`` holds :func:`statistics` of all
+recorded runs: the controller's acceptance figures (cycle power and duration,
+traction RMS errors, envelope), the runs by status, the direct Monte Carlo
+estimates of P(g >= threshold) (g = max ground tether force of the run),
+P(crash) and P(either) with their c.o.v., and the distribution of the
+per-cycle tether-force peaks, whose 0.99 quantile places the paper's
+threshold predictors (step B), and :func:`threshold_predictors`, how those
+predictors would have done on the campaign's cycles (open loop: the predictor
+flags, nothing reacts). ``ccdf.json`` / ``ccdf.png`` hold the empirical CCDF of g.
 """
 
 from __future__ import annotations
 
-import json
-import multiprocessing
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -26,67 +26,76 @@ import numpy as np
 
 from kiteguard.orchestrator.cycles import RUPTURE_FORCE
 
+from . import ccdf
+from .executors import AWEModel
+from .runner import (
+    CSV_DIR,
+    MAX_ERROR_FRACTION,
+    Journal,
+    clean,
+    error_report,
+    open_executor,
+    record_outcome,
+    run_ensemble,
+    warn_errors,
+    write_json,
+)
+from .subset import CRASH, ERROR, TIMEOUT, Batch, MonteCarloResult, Sample, monte_carlo_result
+
 THRESHOLD_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
 """The paper's margins q of the threshold predictors F_t > F_t,set (1 + q)."""
 
-_SYSTEMS: dict[tuple[str, tuple[str, ...], str | None], Any] = {}  # worker-local
 
-
-def _run(scenario: str, overrides: tuple[str, ...], fmu_dir: str | None, seed: int
-         ) -> dict[str, Any]:
-    """One run in this worker (its System built on first use): the run's summary."""
-    key = (scenario, overrides, fmu_dir)
-    try:
-        if key not in _SYSTEMS:
-            from kiteguard.orchestrator.master import System
-            from kiteguard.orchestrator.scenario import load_scenario
-
-            _SYSTEMS[key] = System(load_scenario(scenario, list(overrides)), fmu_dir)
-        summary = _SYSTEMS[key].run(seed=seed).summary
-    except Exception as exc:  # recorded with the seed, never silently dropped
-        summary = {"status": "error", "error": f"{type(exc).__name__}: {exc}"}
-    return {**summary, "seed": seed}
-
-
-def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0, workers: int = 2,
-                 overrides: Sequence[str] = (), fmu_dir: str | None = None,
-                 progress: bool = False) -> dict[str, Any]:
-    """Run (or continue) a campaign in ``out``; return and write its statistics."""
+def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
+                 workers: int | None = 2, overrides: Sequence[str] = (),
+                 fmu_dir: str | None = None, progress: bool = False, resume: bool = False,
+                 scheduler: str | None = None, keep_csv: str = "none",
+                 signals: Sequence[str] | None = None, timeout: float | None = None,
+                 threshold: float = RUPTURE_FORCE,
+                 max_error_fraction: float = MAX_ERROR_FRACTION) -> dict[str, Any]:
+    """Run (or resume) a campaign in ``out``; return and write its statistics."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     settings = {"scenario": str(scenario), "overrides": list(overrides),
-                "first_seed": first_seed, "seeds": seeds}
-    settings_file = out / "settings.json"
-    if settings_file.exists() and json.loads(settings_file.read_text()) != settings:
-        raise ValueError(f"{settings_file}: a campaign with other settings is in {out}")
-    settings_file.write_text(json.dumps(settings, indent=1) + "\n")
-    records = out / "runs.jsonl"
-    done = [json.loads(line) for line in records.read_text().splitlines()] \
-        if records.exists() else []
-    todo = sorted(set(range(first_seed, first_seed + seeds)) - {r["seed"] for r in done})
-    if todo:
-        bar = None
-        if progress:
-            from tqdm import tqdm
+                "first_seed": first_seed, "seeds": seeds, "threshold": threshold,
+                "keep_csv": keep_csv, "signals": list(signals) if signals else None,
+                "timeout_s": timeout}
+    journal = Journal(out, settings, resume)
+    model = AWEModel(str(scenario), tuple(overrides), fmu_dir, keep_csv=keep_csv,
+                     csv_dir=str((out / CSV_DIR).resolve()), threshold=threshold,
+                     signals=tuple(signals) if signals else None)
+    items = [(i, Sample(seed=first_seed + i), {"seed": first_seed + i}) for i in range(seeds)]
+    bar = None
+    if progress:
+        from tqdm import tqdm
 
-            bar = tqdm(total=len(todo), desc=f"{Path(scenario).stem} runs")
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context) as pool, \
-                records.open("a") as sink:
-            jobs = [pool.submit(_run, str(scenario), tuple(overrides), fmu_dir, seed)
-                    for seed in todo]
-            for job in as_completed(jobs):
-                summary = job.result()
-                sink.write(json.dumps(summary) + "\n")
-                sink.flush()
-                done.append(summary)
-                if bar is not None:
-                    bar.update()
+        bar = tqdm(total=seeds, desc=f"{Path(scenario).stem} runs", unit="run")
+    try:
+        todo = [key for key, _, _ in items if key not in journal.done]
+        if todo:
+            with open_executor(model, workers, scheduler, timeout) as executor:
+                run_ensemble(journal, executor, items,
+                             None if bar is None else (lambda i, o: bar.update()))
+        elif bar is not None:
+            bar.update(seeds)
+    finally:
+        journal.close()
         if bar is not None:
             bar.close()
-    stats = statistics(sorted(done, key=lambda r: r["seed"]))
-    (out / "campaign.json").write_text(json.dumps({**settings, **stats}, indent=1) + "\n")
+    records = journal.records()
+    mc = estimate(records, threshold)
+    stats = clean({**statistics(records), "probabilities": mc.summary(),
+                   "errors": error_report(records, max_error_fraction)})
+    write_json(out / "campaign.json", {**settings, **stats})
+    ccdf.write(out, mc.ccdf, threshold, f"{Path(scenario).stem}: {len(records)} runs")
+    warn_errors(stats["errors"], str(out))
     return stats
+
+
+def estimate(records: Sequence[dict[str, Any]], threshold: float) -> MonteCarloResult:
+    """Direct Monte Carlo P(g >= threshold), P(crash), P(either) of the recorded runs."""
+    batch = Batch.of([record_outcome(r) for r in records])
+    return monte_carlo_result(batch.response[batch.ok], batch.g[batch.ok], threshold,
+                              len(records))
 
 
 def _describe(values: Sequence[float]) -> dict[str, float] | None:
@@ -97,13 +106,17 @@ def _describe(values: Sequence[float]) -> dict[str, float] | None:
             "max": float(x.max())}
 
 
-def statistics(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Acceptance figures and force-peak distribution of a list of run summaries.
+def statistics(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Acceptance figures and force-peak distribution of a campaign's records.
 
-    Cycle figures pool every completed cycle of every run. ``cycle_power_W`` and
-    ``cycle_duration_s`` describe single cycles; ``run_mean_power_W`` describes the
-    runs' mean cycle power (energy over time of its completed cycles).
+    A record holds the run's ``seed``, ``status`` and ``run`` (its summary fields,
+    None for a time-out). Cycle figures pool every completed cycle of every run.
+    ``cycle_power_W`` and ``cycle_duration_s`` describe single cycles;
+    ``run_mean_power_W`` describes the runs' mean cycle power (energy over time of
+    its completed cycles).
     """
+    runs = [{**(r.get("run") or {}), "seed": r["seed"], "status": r["status"]}
+            for r in records]
     cycles = [c for r in runs for c in r.get("cycles") or []]
     peaks = np.asarray([c["max_tether_force_N"] for c in cycles], dtype=float)
 
@@ -113,10 +126,14 @@ def statistics(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     def per_run(key: str) -> dict[str, float] | None:
         return _describe([r.get(key) for r in runs])
 
+    def seeds(status: str) -> list[int]:
+        return [r["seed"] for r in runs if r["status"] == status]
+
     return {
         "runs": len(runs),
-        "failed_runs": [r["seed"] for r in runs if r.get("status") != "ok"],
-        "crashed_runs": [r["seed"] for r in runs if r.get("crashed")],
+        "crashed_runs": seeds(CRASH),
+        "error_runs": seeds(ERROR),
+        "timeout_runs": seeds(TIMEOUT),
         "cycles": len(cycles),
         "cycles_per_run": per_run("cycles_completed"),
         "cycle_power_W": per_cycle("mean_power_W"),

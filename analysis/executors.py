@@ -1,64 +1,75 @@
-"""Batch limit states evaluated in worker processes (local 'spawn' pool or Dask distributed).
+"""Models and the executors that evaluate them in sandboxes: local processes or Dask workers.
 
-A *model* is a small picklable, hashable spec that a worker turns once into a
-per-sample function ``u -> g`` and keeps in a worker-local cache
-(``_MODELS``): for the AWE system that is one :class:`~kiteguard.orchestrator.
-master.System`, built once per process (a pythonfmu FMU can be instantiated
-only once per process) and reused for every run, which resets its FMUs.
-Evaluations in one process are serialised by a lock, so a Dask worker with
-several threads still never runs (or builds) two Systems at once; start
-Dask workers with ``--nthreads 1`` to get one simulation per process.
+A *model* is a small picklable, hashable spec that a sandbox
+(:mod:`kiteguard.analysis.sandbox`) turns once into a per-sample function
+``Sample -> Outcome`` and keeps: for the AWE system that is one
+:class:`~kiteguard.orchestrator.master.System`, built once per sandbox (a
+pythonfmu FMU can be instantiated only once per process) and reused for every
+run, which resets its FMUs.
 
-Both executors implement :class:`~kiteguard.analysis.subset.LimitState`: they
-stream results through ``on_result`` as samples complete. A sample whose
-evaluation raises (including a failed build, or a worker process that died)
-gets status error with the message; it is never given a ``g``.
+:class:`LocalExecutor` drives ``workers`` sandboxes from threads of this
+process; :class:`DaskExecutor` submits every sample as a task that runs in a
+sandbox of the Dask worker process. Both stream each outcome as it completes
+and give the same outcomes bit for bit. ``timeout`` is the per-sample
+wall-time limit (s): a run that takes longer is killed and recorded as a
+time-out.
+
+How an AWE run becomes an outcome (:meth:`AWEModel.build`): ``g`` is the
+maximum of the logged signal (default the ground tether force) over the rows
+logged; status ``ok`` if the run completed, ``crash`` if it stopped on a
+physical crash (the master's ``crashed``: ground contact), else ``error``
+(an FMU error, a non-finite output; the message is kept).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
-import multiprocessing
-import threading
+import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-from .subset import Batch, OnResult
+from . import rundata, sandbox
+from .subset import CRASH, ERROR, OK, Evaluator, OnResult, Outcome, Sample, outcome_of
 
 FORCE_SIGNAL = "tether_winch.force_ground"
+KEEP_CSV = ("none", "failures", "all")
+_RUN_DROP = ("scenario", "scenario_file", "theta", "stop_time_s", "step_size_s", "seed",
+             "status", "error")  # summary fields the record holds elsewhere or the settings
 
 
 class Model(Protocol):
-    """Spec of a per-sample limit state, built once per worker process."""
+    """Spec of a per-sample evaluation, built once per sandbox."""
 
-    def build(self) -> Callable[[np.ndarray], float]: ...
+    def build(self) -> Callable[[Sample], Outcome]: ...
 
 
 @dataclass(frozen=True)
 class AWEModel:
-    """g(u) = max over the run of a logged signal (default: the ground tether force, N).
+    """One scenario run per sample; g = max over the run of a logged signal.
 
-    ``u`` has d = 3 * samples_needed(stop_time) entries; theta = ``u.reshape(-1, 3)``
-    (10 Hz samples of eta_u, eta_v, eta_w). With ``keep_csv`` "all" every run, with
-    "failures" every run at or above ``threshold`` (and every failed simulation, up to
-    its failure) writes its CSV to ``csv_dir`` as :func:`csv_name` (the folder must be
-    reachable from every worker).
+    A sample's ``u`` has d = 3 * samples_needed(stop_time) entries, theta =
+    ``u.reshape(-1, 3)`` (10 Hz samples of eta_u, eta_v, eta_w); or it gives a
+    ``seed``. With ``keep_csv`` "all" every run, with "failures" every run that
+    is not ok or reaches ``threshold``, writes its kept signals (``signals``,
+    None: :data:`~kiteguard.analysis.rundata.KEPT_SIGNALS`) to ``csv_dir`` as
+    :func:`csv_name` (the folder must be reachable from every worker); the outcome
+    names it relative to the folder above ``csv_dir`` (the study directory).
     """
 
     scenario: str
     overrides: tuple[str, ...] = ()
     fmu_dir: str | None = None
     signal: str = FORCE_SIGNAL
-    keep_csv: str = "none"  # which runs write their CSV to csv_dir: none, failures or all
+    keep_csv: str = "none"
     csv_dir: str | None = None
-    threshold: float = math.inf  # g at or above it is a failure (for keep_csv "failures")
+    threshold: float = math.inf
+    signals: tuple[str, ...] | None = None
 
     @property
     def dimension(self) -> int:
@@ -68,156 +79,138 @@ class AWEModel:
 
         return 3 * samples_needed(load_scenario(self.scenario, list(self.overrides)).stop_time)
 
-    def build(self) -> Callable[[np.ndarray], float]:
-        """Load the scenario and its FMUs once; return the per-sample g."""
-        from kiteguard.orchestrator.master import System, write_csv
+    def build(self) -> Callable[[Sample], Outcome]:
+        """Load the scenario and its FMUs once; return the per-sample evaluation."""
+        from kiteguard.orchestrator.master import System
         from kiteguard.orchestrator.scenario import load_scenario
 
         system = System(load_scenario(self.scenario, list(self.overrides)), self.fmu_dir)
+        if self.signal not in system.log_columns:
+            raise ValueError(f"signal {self.signal!r} is not logged by {self.scenario}")
+        if self.keep_csv != "none":  # a declared signal the scenario lacks fails here, once
+            rundata.select(system.log_columns, np.zeros((0, len(system.log_columns))),
+                           self.signals)
 
-        def g(u: np.ndarray) -> float:
-            result = system.run(theta=np.asarray(u, dtype=float).reshape(-1, 3))
-            ok = result.summary["status"] == "ok"
-            value = float(np.max(result.signal(self.signal))) if ok else math.nan
-            if self.keep_csv == "all" or (self.keep_csv == "failures"
-                                          and not (ok and value < self.threshold)):
-                write_csv(result, Path(str(self.csv_dir)) / csv_name(u))
-            if not ok:
-                raise RuntimeError(f"simulation failed: {result.summary['error']}")
-            return value
+        def evaluate(sample: Sample) -> Outcome:
+            if sample.u is not None:
+                result = system.run(theta=np.asarray(sample.u, dtype=float).reshape(-1, 3))
+            else:
+                result = system.run(seed=sample.seed)
+            summary = result.summary
+            values = result.signal(self.signal)
+            values = values[np.isfinite(values)]
+            g = float(values.max()) if values.size else math.nan
+            if summary["status"] == "ok":
+                outcome = outcome_of(g)
+            elif summary.get("crashed"):
+                outcome = Outcome(g, CRASH, summary.get("crash_reason"))
+            else:
+                outcome = Outcome(math.nan, ERROR, summary["error"])
+            outcome.run = {k: v for k, v in summary.items() if k not in _RUN_DROP}
+            failed = outcome.status != OK or outcome.g >= self.threshold
+            if self.keep_csv == "all" or (self.keep_csv == "failures" and failed):
+                name = csv_name(sample)
+                rundata.write(Path(str(self.csv_dir)) / name, result.time,
+                              *rundata.select(result.columns, result.data, self.signals))
+                outcome.csv = f"{Path(str(self.csv_dir)).name}/{name}"
+            return outcome
 
-        return g
+        return evaluate
 
 
-def csv_name(u: np.ndarray) -> str:
-    """File name of a sample's kept CSV: a hash of its theta, so any process can find it."""
-    data = np.ascontiguousarray(u, dtype=np.float64).tobytes()
-    return hashlib.sha256(data).hexdigest()[:16] + ".csv"
+def csv_name(sample: Sample) -> str:
+    """File name of a sample's kept data: a hash of its theta (or its seed), known to all."""
+    if sample.u is None:
+        return f"seed{sample.seed}.csv.gz"
+    data = np.ascontiguousarray(sample.u, dtype=np.float64).tobytes()
+    return hashlib.sha256(data).hexdigest()[:16] + ".csv.gz"
 
 
 @dataclass(frozen=True)
 class AnalyticModel:
-    """One of :mod:`kiteguard.analysis.limit_states`, as a per-sample model."""
+    """One of :mod:`kiteguard.analysis.limit_states`, as a per-sample model.
+
+    ``delay_s`` makes every evaluation take that much longer (a stand-in for an
+    expensive simulation in tests and benchmarks of the runner).
+    """
 
     problem: str
     params: tuple[tuple[str, Any], ...] = ()
+    delay_s: float = 0.0
 
-    def build(self) -> Callable[[np.ndarray], float]:
+    def build(self) -> Callable[[Sample], Outcome]:
         """The problem's vectorised g applied to one sample."""
         from .limit_states import make_problem
 
         fn = make_problem(self.problem, **dict(self.params)).g
-        return lambda u: float(fn(np.asarray(u, dtype=float)[None, :])[0])
+
+        def evaluate(sample: Sample) -> Outcome:
+            if self.delay_s:
+                time.sleep(self.delay_s)
+            return outcome_of(fn(np.asarray(sample.u, dtype=float)[None, :])[0])
+
+        return evaluate
 
 
-_MODELS: dict[Any, Callable[[np.ndarray], float] | str] = {}  # worker-local: model -> g or error
-_LOCK = threading.Lock()
+class LocalExecutor(Evaluator):
+    """``workers`` local sandboxes, each with its model built once."""
 
-
-def _model(model: Model) -> Callable[[np.ndarray], float] | str:
-    """The worker's built model (built on first use), or the build's error message."""
-    if model not in _MODELS:
-        try:
-            _MODELS[model] = model.build()
-        except Exception as exc:  # recorded for every sample of this worker
-            _MODELS[model] = f"model build failed: {type(exc).__name__}: {exc}"
-    return _MODELS[model]
-
-
-def warm(model: Model) -> None:
-    """Build the model in this process now (pool initializer; errors are kept for later)."""
-    with _LOCK:
-        _model(model)
-
-
-def evaluate_one(model: Model, index: int, u: np.ndarray) -> tuple[int, float, str | None]:
-    """Evaluate one sample in this worker: ``(index, g, error)``."""
-    with _LOCK:
-        fn = _model(model)
-        if isinstance(fn, str):
-            return index, math.nan, fn
-        try:
-            value = fn(u)
-        except Exception as exc:
-            return index, math.nan, f"{type(exc).__name__}: {exc}"
-    if not math.isfinite(value):
-        return index, math.nan, f"non-finite g: {value}"
-    return index, value, None
-
-
-def _collect(n: int, on_result: OnResult | None) -> tuple[np.ndarray, list[str | None],
-                                                          Callable[[int, float, str | None],
-                                                                   None]]:
-    g = np.full(n, math.nan)
-    errors: list[str | None] = ["not evaluated"] * n
-
-    def put(index: int, value: float, error: str | None) -> None:
-        g[index], errors[index] = value, error
-        if on_result is not None:
-            on_result(index, value, error)
-
-    return g, errors, put
-
-
-class ProcessExecutor:
-    """Local worker processes ('spawn'); each builds its model once and keeps it."""
-
-    def __init__(self, model: Model, workers: int) -> None:
+    def __init__(self, model: Model, workers: int, timeout: float | None = None) -> None:
         self.model = model
-        self.workers = workers
-        self._pool = self._start()
+        self.timeout = timeout
+        self._pool = ThreadPoolExecutor(workers, thread_name_prefix="sandbox")
+        sandbox.POOL.start(model, workers)
 
-    def _start(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=warm, initargs=(self.model,))
-
-    def __call__(self, u: np.ndarray, on_result: OnResult | None = None) -> Batch:
-        g, errors, put = _collect(len(u), on_result)
-        pending: dict[Future[tuple[int, float, str | None]], int] = {
-            self._pool.submit(evaluate_one, self.model, i, row): i for i, row in enumerate(u)}
-        broken = False
+    def map(self, samples: list[Sample], on_result: OnResult | None = None) -> list[Outcome]:
+        futures: dict[Future[Outcome], int] = {
+            self._pool.submit(sandbox.evaluate, self.model, s, self.timeout): i
+            for i, s in enumerate(samples)}
+        outcomes: list[Outcome | None] = [None] * len(samples)
+        pending = set(futures)
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                i = pending.pop(fut)
-                try:
-                    put(*fut.result())
-                except BrokenProcessPool as exc:
-                    broken = True
-                    put(i, math.nan, f"worker process died: {exc}")
-        if broken:  # the pool cannot be used again: start a fresh one
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = self._start()
-        return Batch(g, errors)
+                i = futures[fut]
+                outcomes[i] = fut.result()
+                if on_result is not None:
+                    on_result(i, outcomes[i])
+        return [o for o in outcomes if o is not None]
 
     def close(self) -> None:
-        """Stop the worker processes."""
+        """Stop the sandboxes."""
         self._pool.shutdown(wait=True, cancel_futures=True)
+        sandbox.POOL.close(self.model)
 
-    def __enter__(self) -> ProcessExecutor:
+    def __enter__(self) -> LocalExecutor:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
 
-class DaskExecutor:
-    """Dask distributed workers (``client.submit``); models cached per worker process."""
+class DaskExecutor(Evaluator):
+    """Dask distributed workers; each worker process keeps its sandboxes between tasks."""
 
-    def __init__(self, model: Model, client: Any) -> None:
+    def __init__(self, model: Model, client: Any, timeout: float | None = None) -> None:
         self.model = model
         self.client = client
+        self.timeout = timeout
 
-    def __call__(self, u: np.ndarray, on_result: OnResult | None = None) -> Batch:
+    def map(self, samples: list[Sample], on_result: OnResult | None = None) -> list[Outcome]:
         from distributed import as_completed
 
-        g, errors, put = _collect(len(u), on_result)
-        futures = {self.client.submit(evaluate_one, self.model, i, row, pure=False): i
-                   for i, row in enumerate(u)}
+        futures = {self.client.submit(sandbox.evaluate, self.model, s, self.timeout,
+                                      pure=False): i for i, s in enumerate(samples)}
+        outcomes: list[Outcome | None] = [None] * len(samples)
         for fut in as_completed(list(futures)):
             i = futures[fut]
-            if fut.status == "finished":
-                put(*fut.result())
-            else:
-                put(i, math.nan, f"dask task {fut.status}: {fut.exception()!r}")
-        return Batch(g, errors)
+            outcomes[i] = (fut.result() if fut.status == "finished" else
+                           Outcome(math.nan, ERROR, f"dask task {fut.status}: "
+                                                    f"{fut.exception()!r}"))
+            if on_result is not None:
+                on_result(i, outcomes[i])
+        return [o for o in outcomes if o is not None]
+
+    def close(self) -> None:
+        """Nothing to stop here: the workers' sandboxes end with the workers."""
+

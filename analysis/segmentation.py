@@ -14,6 +14,7 @@ e - n + 1 .. e, n = window / dt.
 
 from __future__ import annotations
 
+import gzip
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,8 +100,8 @@ def _samples(duration: float, dt: float, what: str) -> int:
 
 
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Columns of a ``kiteguard run`` result CSV by header name."""
-    with open(path) as f:
+    """Columns of a result CSV (``kiteguard run``, or a study's ``.csv.gz``) by header name."""
+    with (gzip.open(path, "rt") if str(path).endswith(".gz") else open(path)) as f:
         header = f.readline().strip().split(",")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return {name: data[:, i] for i, name in enumerate(header)}

@@ -252,12 +252,12 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
 
 
 def result_csvs(runs: Sequence[str | Path]) -> list[Path]:
-    """Result CSVs: each CSV path as given, each folder searched recursively (sorted)."""
+    """Result CSVs (``.csv``, ``.csv.gz``): each path as given, each folder searched recursively."""
     paths: list[Path] = []
     for run in runs:
         run = Path(run)
         if run.is_dir():
-            paths.extend(sorted(run.rglob("*.csv")))
+            paths.extend(sorted([*run.rglob("*.csv"), *run.rglob("*.csv.gz")]))
         elif run.is_file():
             paths.append(run)
         else:

@@ -88,44 +88,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=2,
                    help="threads for the feature selection (default 2)")
 
-    p = sub.add_parser("ss", help="subset simulation of a scenario or an analytic problem",
-                       description="Estimate a failure probability by subset simulation and "
-                                   "write DIR/settings.json, records.jsonl, theta/, levels.json "
-                                   "and summary.json. A scenario gives g = max tether force "
-                                   "(failure at 2000 N); a file with a 'problem:' key is an "
-                                   "analytic reference problem (see scenarios/ss_linear.yaml).")
-    p.add_argument("file", type=Path, help="scenario or analytic problem YAML")
-    p.add_argument("--out", type=Path, required=True, help="run directory")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="local worker processes (default for scenarios: all cores)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="Dask scheduler address, e.g. tcp://host:8786")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the study in --out without re-running completed evaluations")
-    p.add_argument("--seed", type=int, default=None, help="seed of the run (default: file or 0)")
-    p.add_argument("--n-per-level", type=int, default=None,
-                   help="samples per level (default: file or 1000)")
-    p.add_argument("--threshold", type=float, default=None,
-                   help="failure threshold of g (default: 2000 N, or the problem's)")
-    p.add_argument("--keep-csv", choices=("none", "failures", "all"), default="none",
-                   help="scenarios: which runs keep their result CSV in DIR/csv (default none; "
-                        "step B needs failures and nominal runs: all)")
-    _set_arg(p)
-    _fmu_dir_arg(p)
+    from kiteguard.analysis.cli import add_mc, add_ss
 
-    p = sub.add_parser("mc", help="Monte Carlo campaign: a scenario over many seeds",
-                       description="Run the scenario once per seed in local worker processes, "
-                                   "append each summary to DIR/runs.jsonl and write the "
-                                   "per-cycle statistics to DIR/campaign.json; running again "
-                                   "continues with the seeds not yet recorded.")
-    p.add_argument("scenario", help="built-in scenario name or YAML file")
-    p.add_argument("--out", type=Path, required=True, help="campaign directory")
-    p.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
-    p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    _set_arg(p)
-    _fmu_dir_arg(p)
+    for add in (add_ss, add_mc):
+        p = add(sub)
+        _set_arg(p)
+        _fmu_dir_arg(p)
     return parser
 
 
@@ -190,27 +158,10 @@ def main(argv: list[str] | None = None) -> int:
             except (FileNotFoundError, MemoryError, ValueError) as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2
-        if args.command == "ss":
-            from kiteguard.analysis.study import StudyError, run_file
+        if args.command in ("ss", "mc"):
+            from kiteguard.analysis.cli import run_mc, run_ss
 
-            try:
-                summary = run_file(args.file, args.out, args.workers, args.scheduler,
-                                   args.resume, args.seed, args.n_per_level, args.threshold,
-                                   args.overrides, args.fmu_dir, progress=True,
-                                   keep_csv=args.keep_csv)
-            except StudyError as exc:
-                print(f"error: {exc}", file=sys.stderr)
-                return 2
-            print(json.dumps({k: v for k, v in summary.items() if k != "levels"}, indent=1))
-            return 0
-        if args.command == "mc":
-            from kiteguard.analysis.campaign import run_campaign
-
-            fmu_dir = str(args.fmu_dir) if args.fmu_dir else None
-            stats = run_campaign(args.scenario, args.out, args.seeds, args.first_seed,
-                                 args.workers, args.overrides, fmu_dir, progress=True)
-            print(json.dumps(stats, indent=1))
-            return 0 if not stats["failed_runs"] else 1
+            return run_ss(args) if args.command == "ss" else run_mc(args)
     except ScenarioError as exc:
         return _problems_exit(exc)
     return 2

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from kiteguard.analysis.campaign import run_campaign, statistics, threshold_predictors
+from kiteguard.analysis.campaign import estimate, run_campaign, statistics, threshold_predictors
+from kiteguard.analysis.runner import StudyError
 
 
 def _cycle(power: float, peak: float) -> dict[str, float]:
@@ -17,20 +19,39 @@ def _cycle(power: float, peak: float) -> dict[str, float]:
 
 
 def test_statistics_pool_the_cycles_of_all_runs() -> None:
-    runs = [{"seed": 0, "status": "ok", "cycles_completed": 2, "mean_cycle_power_W": 3000.0,
-             "cycles": [_cycle(2000.0, 1700.0), _cycle(4000.0, 2100.0)], "upset": True,
-             "min_airspeed_m_s": 18.0},
-            {"seed": 1, "status": "error", "crashed": True, "cycles_completed": 1,
-             "cycles": [_cycle(3000.0, 1800.0)], "min_airspeed_m_s": 9.0}]
-    s = statistics(runs)
-    assert s["runs"] == 2 and s["cycles"] == 3
-    assert s["failed_runs"] == [1] and s["crashed_runs"] == [1] and s["upset_runs"] == [0]
+    records = [
+        {"seed": 0, "status": "ok", "run": {
+            "cycles_completed": 2, "mean_cycle_power_W": 3000.0, "upset": True,
+            "cycles": [_cycle(2000.0, 1700.0), _cycle(4000.0, 2100.0)],
+            "min_airspeed_m_s": 18.0}},
+        {"seed": 1, "status": "crash", "run": {
+            "crashed": True, "cycles_completed": 1, "cycles": [_cycle(3000.0, 1800.0)],
+            "min_airspeed_m_s": 9.0}},
+        {"seed": 2, "status": "error", "run": {"cycles": []}},
+        {"seed": 3, "status": "timeout", "run": None},
+    ]
+    s = statistics(records)
+    assert s["runs"] == 4 and s["cycles"] == 3
+    assert s["crashed_runs"] == [1] and s["error_runs"] == [2] and s["timeout_runs"] == [3]
+    assert s["upset_runs"] == [0]
     assert s["cycle_power_W"]["mean"] == pytest.approx(3000.0)
     assert s["cycle_power_W"]["min"] == 2000.0 and s["cycle_power_W"]["max"] == 4000.0
     assert s["run_mean_power_W"]["mean"] == pytest.approx(3000.0)  # one run reported it
     assert s["cycles_above_rupture"] == 1
     assert s["cycle_force_peak_q99_N"] == pytest.approx(np.quantile([1700, 2100, 1800], 0.99))
     assert s["min_airspeed_m_s"]["min"] == 9.0
+
+
+def test_campaign_probabilities_count_crashes_and_leave_errors_out() -> None:
+    """P(rupture), P(crash), P(either) over the runs with a result; errors are not runs."""
+    records = [{"id": i, "seed": i, "g": g, "status": status, "error": None}
+               for i, (g, status) in enumerate([(1500.0, "ok"), (2100.0, "ok"), (900.0, "crash"),
+                                                (2050.0, "crash"), (None, "error"),
+                                                (1700.0, "ok")])]
+    mc = estimate(records, 2000.0)
+    assert mc.n_evaluations == 6 and mc.n_errors == 1 and mc.n_crashes == 2
+    assert mc.exceed.p == pytest.approx(2 / 5) and mc.crash.p == pytest.approx(1 / 5)
+    assert mc.p_f == pytest.approx(3 / 5) and mc.cov == pytest.approx(math.sqrt(0.4 / 3))
 
 
 def test_threshold_predictors_count_false_alarms_and_warnings() -> None:
@@ -52,14 +73,20 @@ def test_threshold_predictors_count_false_alarms_and_warnings() -> None:
 def test_campaign_records_every_seed_and_resumes(tmp_path: Path, fmu_dir: Path) -> None:
     args = ("default", tmp_path, 2, 5, 1, ["stop_time=1.0"], str(fmu_dir))
     stats = run_campaign(*args)
-    seeds = [json.loads(line)["seed"] for line in (tmp_path / "runs.jsonl").read_text()
-             .splitlines()]
-    assert sorted(seeds) == [5, 6] and stats["runs"] == 2 and stats["failed_runs"] == []
-    # more seeds with the same settings are refused; the same settings add nothing
-    with pytest.raises(ValueError, match="other settings"):
-        run_campaign("default", tmp_path, 3, 5, 1, ["stop_time=1.0"], str(fmu_dir))
-    again = run_campaign(*args)
+    records = [json.loads(line) for line in (tmp_path / "records.jsonl").read_text()
+               .splitlines()]
+    assert sorted(r["seed"] for r in records) == [5, 6] and stats["runs"] == 2
+    assert stats["error_runs"] == [] and all(r["status"] == "ok" for r in records)
+    assert stats["probabilities"]["n_evaluations"] == 2
+    # the same directory needs --resume; other settings are refused; a resume adds nothing
+    with pytest.raises(StudyError, match="holds a study"):
+        run_campaign(*args)
+    with pytest.raises(StudyError, match="settings differ"):
+        run_campaign("default", tmp_path, 3, 5, 1, ["stop_time=1.0"], str(fmu_dir),
+                     resume=True)
+    again = run_campaign(*args, resume=True)
     assert again == stats
-    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 2
+    assert len((tmp_path / "records.jsonl").read_text().splitlines()) == 2
     written = json.loads((tmp_path / "campaign.json").read_text())
     assert written["runs"] == 2 and written["scenario"] == "default"
+    assert (tmp_path / "ccdf.json").exists()

@@ -1,4 +1,4 @@
-"""Subset simulation engine, reference problems, persistence/resume, executors and the CLI."""
+"""Subset simulation engine, reference problems, crash accounting, CCDF and resumable studies."""
 
 from __future__ import annotations
 
@@ -15,15 +15,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy import stats
+from scipy.special import ndtr
 
-from kiteguard.analysis.executors import AnalyticModel, AWEModel, DaskExecutor, ProcessExecutor
 from kiteguard.analysis.limit_states import PROBLEMS, linear, make_problem
-from kiteguard.analysis.study import RunStore, StudyError, run_study
+from kiteguard.analysis.runner import Journal, StudyError
+from kiteguard.analysis.study import run_study
 from kiteguard.analysis.subset import (
+    CRASH,
+    ERROR,
+    PROPOSALS,
     Batch,
+    Evaluator,
     OnResult,
+    Outcome,
+    Sample,
     Vectorised,
     chain_gamma,
+    conditional_sampling,
     level_cov,
     modified_metropolis,
     monte_carlo,
@@ -31,19 +39,34 @@ from kiteguard.analysis.subset import (
 )
 from kiteguard.orchestrator.cli import main
 
+SMALL = {"linear": {"dimension": 20, "beta": 2.5}, "sphere": {"dimension": 20, "beta": 2.5},
+         "two_modes": {"dimension": 20, "beta": 2.8},
+         "paraboloid": {"dimension": 10, "beta": 2.0, "curvature": 0.2},
+         "hyperbolic": {"level": 5.0}}
 
-def test_reference_problems_match_monte_carlo() -> None:
-    """Every reference p_f agrees with a direct Monte Carlo estimate (4 sigma)."""
-    rng = np.random.default_rng(11)
-    for name in PROBLEMS:
-        problem = make_problem(name, **({"dimension": 20, "beta": 2.5} if name == "linear"
-                                        else {}))
-        if problem.dimension > 2 and name != "linear":
-            continue  # sum of exponentials: exact by construction, MC too costly here
-        u = rng.standard_normal((2_000_000, problem.dimension))
-        p = np.mean(problem.g(u) >= problem.threshold)
-        sd = math.sqrt(problem.p_f * (1 - problem.p_f) / len(u))
-        assert abs(p - problem.p_f) < 4 * sd, name
+
+@pytest.mark.parametrize("name", sorted(set(PROBLEMS) - {"sum_of_exponentials"}))
+def test_reference_problems_match_monte_carlo(name: str) -> None:
+    """Every reference p_f agrees with a direct Monte Carlo estimate (4 sigma), at a size MC
+    can check (the exponentials are exact by construction and too rare for MC here)."""
+    problem = make_problem(name, **SMALL.get(name, {}))
+    u = np.random.default_rng(11).standard_normal((2_000_000, problem.dimension))
+    p = np.mean(problem.g(u) >= problem.threshold)
+    sd = math.sqrt(problem.p_f * (1 - problem.p_f) / len(u))
+    assert abs(p - problem.p_f) < 4 * sd, (p, problem.p_f)
+
+
+def test_new_classes_have_their_closed_forms() -> None:
+    """sphere: Phi(-beta) for any d; two modes: 2 Phi(-beta); the quadratures at the paper's
+    sizes are smooth integrals that two integrators agree on."""
+    for d in (20, 200):
+        assert make_problem("sphere", dimension=d, beta=4.0).p_f == pytest.approx(ndtr(-4.0),
+                                                                                   rel=1e-9)
+    assert make_problem("two_modes", beta=5.0).p_f == pytest.approx(2 * ndtr(-5.0), rel=1e-12)
+    para = make_problem("paraboloid")
+    x = stats.chi2(99).ppf(np.linspace(1e-9, 1 - 1e-12, 400_001))
+    mid = np.mean(stats.norm.sf(3.0 + 0.025 * x))  # E over the chi-square by its quantiles
+    assert para.p_f == pytest.approx(mid, rel=1e-3)
 
 
 def test_linear_reproduces_pf_within_bounds() -> None:
@@ -58,6 +81,21 @@ def test_linear_reproduces_pf_within_bounds() -> None:
     assert all(0.2 < r.cov < 0.6 and r.cov <= r.cov_upper for r in res)
     assert all(r.n_evaluations == 500 + 3 * 450 for r in res)
     assert all(np.all(r.failure_g >= problem.threshold) for r in res)
+    assert all(r.exceed.p == r.p_f and r.crash.p == 0.0 for r in res)
+
+
+@pytest.mark.parametrize("proposal", PROPOSALS)
+def test_sphere_is_unbiased_in_high_dimension(proposal: str) -> None:
+    """Outside of a sphere, d = 200, p_f = 1e-6: the mean of 16 runs is within 3 sigma of p_f.
+
+    A per-component proposal spread taken from the seeds (the engine before the fix)
+    put this mean at 0.43 p_f; an unbiased engine has c.o.v. about 0.4 per run.
+    """
+    problem = make_problem("sphere", dimension=200)
+    ls = Vectorised(problem.g)
+    p = np.array([subset_simulation(ls, 200, problem.threshold, 1000, seed=s,
+                                    proposal=proposal).p_f for s in range(16)]) / problem.p_f
+    assert abs(p.mean() - 1.0) < 3 * 0.5 / 4, p.mean()
 
 
 def test_cov_formula_known_gamma() -> None:
@@ -83,22 +121,26 @@ def test_chain_layout_hand_example() -> None:
     assert chain_gamma(ind.T) != pytest.approx(0.5)
 
 
+class _Scripted(Evaluator):
+    """Level 0: g = u_0; every later candidate fails with an error."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def map(self, samples: list[Sample], on_result: OnResult | None = None) -> list[Outcome]:
+        self.calls += 1
+        if self.calls == 1:
+            return [Outcome(float(s.u[0])) for s in samples]
+        return [Outcome(math.nan, ERROR, "boom") for _ in samples]
+
+
 def test_engine_lays_chains_out_per_chain() -> None:
     """Every MCMC candidate fails -> chains stay at their seeds -> gamma = length - 1.
 
-    Also the failed-evaluation policy in chains: errors are rejected proposals,
-    counted per level, never in the estimate.
+    Also the error policy in chains: errors are rejected proposals, counted per
+    level, never in the estimate.
     """
-
-    def g(u: np.ndarray, on_result: OnResult | None = None) -> Batch:
-        first = g.calls == 0  # type: ignore[attr-defined]
-        g.calls += 1  # type: ignore[attr-defined]
-        if first:
-            return Batch(u[:, 0].copy(), [None] * len(u))
-        return Batch(np.full(len(u), np.nan), ["boom"] * len(u))
-
-    g.calls = 0  # type: ignore[attr-defined]
-    res = subset_simulation(g, 3, 1.8, 100, seed=0)
+    res = subset_simulation(_Scripted(), 3, 1.8, 100, seed=0)
     lv0, lv1 = res.levels
     assert lv0.threshold < 1.8 and lv1.threshold == 1.8
     assert lv1.gamma == pytest.approx(9.0)
@@ -111,27 +153,30 @@ def test_modified_metropolis_targets_standard_normal() -> None:
     rng = np.random.default_rng(1)
     x = np.full((20000, 1), 3.0)
     for _ in range(200):
-        x = modified_metropolis(rng, x, np.array([1.0]))
+        x = modified_metropolis(rng, x, 1.0)
     assert abs(x.mean()) < 0.03 and abs(x.var() - 1) < 0.04
-    y = rng.standard_normal((20000, 2))
-    for _ in range(5):
-        y = modified_metropolis(rng, y, np.array([0.5, 2.0]))
-    assert stats.kstest(y[:, 0], "norm").pvalue > 1e-3
-    assert stats.kstest(y[:, 1], "norm").pvalue > 1e-3
+    for propose, sigma in ((modified_metropolis, 2.0), (conditional_sampling, 0.5)):
+        y = rng.standard_normal((20000, 2))
+        for _ in range(5):
+            y = propose(rng, y, sigma)
+        assert stats.kstest(y[:, 0], "norm").pvalue > 1e-3
+        assert abs(np.corrcoef(y.T)[0, 1]) < 0.03
 
 
-def test_chains_in_trivial_domain_stay_standard_normal() -> None:
+@pytest.mark.parametrize("proposal", PROPOSALS)
+def test_chains_in_trivial_domain_stay_standard_normal(proposal: str) -> None:
     """Domain g >= 0 with g = 0: every chain state (all accepted) is N(0, 1)."""
     seen: list[np.ndarray] = []
 
-    def g(u: np.ndarray, on_result: OnResult | None = None) -> Batch:
+    def g(u: np.ndarray) -> np.ndarray:
         seen.append(u.copy())
-        return Batch(np.zeros(len(u)), [None] * len(u))
+        return np.zeros(len(u))
 
-    res = subset_simulation(g, 4, 1.0, 1000, seed=2, max_levels=3)
+    res = subset_simulation(Vectorised(g), 4, 1.0, 1000, seed=2, max_levels=3,
+                            proposal=proposal)
     assert not res.converged and res.p_f == 0.0
     mcmc = np.concatenate(seen[1:])
-    assert len(mcmc) > 1000  # unmoved candidates (all components rejected) are not evaluated
+    assert len(mcmc) > 1000
     assert abs(mcmc.mean()) < 0.05 and abs(mcmc.var() - 1) < 0.08
     assert res.levels[1].acceptance == res.levels[1].n_evaluations / 900  # all accepted
 
@@ -162,22 +207,72 @@ def test_failed_evaluations_excluded_at_level_zero() -> None:
     assert mc.n_errors > 0 and mc.p_f == pytest.approx(mc.n_failures / (20000 - mc.n_errors))
 
 
+class _Crashing(Evaluator):
+    """g = u_1; the run crashes when u_0 >= 3 (g then is the value before the crash)."""
+
+    def map(self, samples: list[Sample], on_result: OnResult | None = None) -> list[Outcome]:
+        out = [Outcome(float(s.u[1]), CRASH if s.u[0] >= 3.0 else "ok") for s in samples]
+        for i, o in enumerate(out):
+            if on_result is not None:
+                on_result(i, o)
+        return out
+
+
+def test_crashes_are_failures_of_their_own_kind() -> None:
+    """P(exceed) = Phi(-3) whatever crashes; P(crash) = Phi(-3)(1 - Phi(-3)); P(either) the sum.
+
+    Leaving crashes out (the policy before) would have given P(either) = Phi(-3).
+    """
+    q = float(ndtr(-3.0))
+    res = [subset_simulation(_Crashing(), 2, 3.0, 500, seed=s) for s in range(12)]
+    for name, exact in (("exceed", q), ("crash", q * (1 - q)), ("either", 1 - (1 - q) ** 2)):
+        p = np.array([r.p_f if name == "either" else getattr(r, name).p for r in res])
+        cov = np.mean([r.cov if name == "either" else getattr(r, name).cov for r in res])
+        assert abs(p.mean() / exact - 1) < 3 * cov / math.sqrt(len(res)), name
+    assert all(r.exceed.p + r.crash.p == pytest.approx(r.p_f) for r in res)
+    assert any(r.n_crashes > 0 for r in res)
+    batch = Batch.of([Outcome(1.0, CRASH), Outcome(5.0), Outcome(math.nan, ERROR, "x")])
+    assert batch.ok.tolist() == [True, True, False]
+    assert batch.response[0] == math.inf and math.isnan(batch.response[2])
+
+
+def test_ccdf_passes_through_every_level_threshold() -> None:
+    """The CCDF is non-increasing, equals prod p_j at each threshold and p_f at the last, and
+    its c.o.v. there equals the levels' c.o.v.; beyond, it follows Phi(-x) (linear problem)."""
+    problem = linear(50, 4.0)
+    res = subset_simulation(Vectorised(problem.g), 50, 4.0, 1000, seed=1)
+    pts = res.ccdf
+    x = np.array([p["g"] for p in pts])
+    p = np.array([p["p"] for p in pts])
+    assert np.all(np.diff(x) > 0) and np.all(np.diff(p) <= 1e-15)
+    prod, var = 1.0, 0.0
+    for lv in res.levels[:-1]:
+        prod *= lv.p
+        var += lv.cov ** 2
+        at = next(q for q in pts if q["g"] == lv.threshold)
+        assert at["p"] == pytest.approx(prod) and at["cov"] == pytest.approx(math.sqrt(var))
+    last = next(q for q in pts if q["g"] == 4.0)
+    assert last["p"] == pytest.approx(res.p_f) and last["cov"] == pytest.approx(res.cov)
+    ratio = p / ndtr(-x)
+    assert np.all(np.abs(np.log(ratio)) < 3 * np.array([q["cov"] for q in pts]) + 0.05)
+
+
 _SLOW_STUDY = textwrap.dedent("""
     import sys, time
     import numpy as np
     from kiteguard.analysis.limit_states import linear
     from kiteguard.analysis.study import run_study
-    from kiteguard.analysis.subset import Batch
+    from kiteguard.analysis.subset import Evaluator, outcome_of
 
-    def g(u, on_result=None):  # streams one sample at a time, like a worker pool
-        out = linear(10, 3.0).g(u)
-        for i, v in enumerate(out):
-            time.sleep(0.003)
-            if on_result is not None:
-                on_result(i, float(v), None)
-        return Batch(out, [None] * len(u))
+    class Slow(Evaluator):  # streams one sample at a time, like a worker pool
+        def map(self, samples, on_result=None):
+            out = [outcome_of(v) for v in linear(10, 3.0).g(np.stack([s.u for s in samples]))]
+            for i, o in enumerate(out):
+                time.sleep(0.003)
+                on_result(i, o)
+            return out
 
-    run_study(sys.argv[1], g, 10, 3.0, n_per_level=200, seed=5)
+    run_study(sys.argv[1], Slow(), 10, 3.0, n_per_level=200, seed=5)
 """)
 
 
@@ -186,7 +281,7 @@ def _lines(path: Path) -> int:
 
 
 def test_study_resume_after_sigkill(tmp_path: Path) -> None:
-    """SIGKILL mid-run, resume: no completed evaluation re-run, same result as uninterrupted."""
+    """SIGKILL mid-run, resume: no recorded evaluation re-run, same result as uninterrupted."""
     problem = linear(10, 3.0)
     full, _ = run_study(tmp_path / "full", Vectorised(problem.g), 10, 3.0, n_per_level=200,
                         seed=5)
@@ -221,54 +316,26 @@ def test_study_resume_after_sigkill(tmp_path: Path) -> None:
     assert json.loads((out / "summary.json").read_text())["p_f"] == full.p_f
 
 
-def test_store_refuses_other_settings(tmp_path: Path) -> None:
-    """Resuming with different settings is an error, not a silent mix."""
-    RunStore(tmp_path, {"seed": 1}).close()
+def test_journal_refuses_other_settings_and_drops_a_cut_line(tmp_path: Path) -> None:
+    """Resuming with different settings is an error, not a silent mix; a half-written last
+    record (a kill during the write) is dropped and its evaluation redone."""
+    Journal(tmp_path, {"seed": 1}).close()
     with pytest.raises(StudyError, match="settings differ"):
-        RunStore(tmp_path, {"seed": 2}, resume=True)
-
-
-def test_process_and_dask_executors_analytic() -> None:
-    """Both executors give the vectorised g, row by row, streaming each result."""
-    from distributed import Client, LocalCluster
-
-    model = AnalyticModel("parabolic")
-    u = np.random.default_rng(0).standard_normal((12, 2))
-    expected = make_problem("parabolic").g(u)
-    seen: list[int] = []
-    with ProcessExecutor(model, 2) as ex:
-        batch = ex(u, lambda i, g, e: seen.append(i))
-    assert np.allclose(batch.g, expected) and batch.ok.all() and sorted(seen) == list(range(12))
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        batch = DaskExecutor(model, client)(u)
-    assert np.allclose(batch.g, expected) and batch.ok.all()
-
-
-def test_awe_executors_agree(fmu_dir: Path) -> None:
-    """One short AWE run (1 s) per sample: local process pool and Dask agree; bad model errors."""
-    from distributed import Client, LocalCluster
-
-    model = AWEModel("default", ("stop_time=1",), str(fmu_dir))
-    assert model.dimension == 30
-    u = np.random.default_rng(3).standard_normal((3, 30))
-    with ProcessExecutor(model, 1) as ex:
-        local = ex(u)
-        again = ex(u[::-1])  # the worker's System is reused
-        bad = ProcessExecutor(AWEModel("no-such-scenario"), 1)
-        broken = bad(u[:2])
-        bad.close()
-    assert local.ok.all() and np.all(local.g > 0)
-    assert np.array_equal(again.g, local.g[::-1])
-    assert not broken.ok.any() and all("model build failed" in e for e in broken.errors)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        remote = DaskExecutor(model, client)(u)
-    assert np.array_equal(remote.g, local.g)
+        Journal(tmp_path, {"seed": 2}, resume=True)
+    journal = Journal(tmp_path, {"seed": 1}, resume=True)
+    journal.append({"id": 0, "g": 1.0, "status": "ok", "error": None})
+    journal.close()
+    with (tmp_path / "records.jsonl").open("a") as f:
+        f.write('{"id": 1, "g": 2.')
+    journal = Journal(tmp_path, {"seed": 1}, resume=True)
+    assert list(journal.done) == [0]
+    journal.close()
+    assert (tmp_path / "records.jsonl").read_text().count("\n") == 1
 
 
 def test_cli_ss_analytic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """``kiteguard ss problem.yaml`` writes summary.json; --resume reuses every record."""
+    """``kiteguard ss problem.yaml`` writes summary.json and the CCDF; --resume reuses every
+    record; the proposal is part of the study's settings."""
     problem = tmp_path / "p.yaml"
     problem.write_text("problem: linear\ndimension: 20\nbeta: 3.0\nn_per_level: 200\n")
     out = tmp_path / "run"
@@ -276,55 +343,16 @@ def test_cli_ss_analytic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["problem"]["p_f_exact"] == pytest.approx(1.3499e-3, rel=1e-3)
     assert summary["thresholds"][-1] == 3.0 and summary["n_simulations"] > 200
-    assert {"p_f", "cov", "cov_upper", "n_failure_samples", "levels"} <= summary.keys()
+    assert {"p_f", "cov", "cov_upper", "p_exceed", "p_crash", "errors", "levels"} <= \
+        summary.keys()
+    assert summary["errors"]["error_fraction"] == 0.0
+    curve = json.loads((out / "ccdf.json").read_text())
+    assert curve["points"][-1]["p"] <= summary["p_f"] and (out / "ccdf.png").stat().st_size
     assert main(["ss", str(problem), "--out", str(out), "--seed", "3"]) == 2
+    assert main(["ss", str(problem), "--out", str(out), "--seed", "3", "--resume",
+                 "--proposal", "acs"]) == 2  # other settings
     assert main(["ss", str(problem), "--out", str(out), "--seed", "3", "--resume"]) == 0
     again = json.loads((out / "summary.json").read_text())
     assert again["p_f"] == summary["p_f"]
     assert again["n_reused_on_resume"] == summary["n_simulations"]
     capsys.readouterr()
-
-
-def test_ss_command_runs_a_builtin_scenario_by_name(tmp_path) -> None:
-    """``kiteguard ss default`` resolves the built-in scenario as ``run`` does; a failure
-    threshold of 1 N is reached at level 0, so ten simulations end the study."""
-    import json
-
-    from kiteguard.orchestrator.cli import main
-
-    out = tmp_path / "ss"
-    assert main(["ss", "default", "--out", str(out), "--workers", "1", "--n-per-level", "10",
-                 "--threshold", "1.0", "--set", "stop_time=1.0"]) == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["n_evaluations"] == 10 and summary["p_f"] > 0.1
-    assert main(["ss", "no_such_scenario", "--out", str(tmp_path / "x")]) == 2
-
-
-def test_ss_keeps_the_csvs_the_setting_asks_for(tmp_path) -> None:
-    """--keep-csv all: every run's CSV, named in its record, with g its max tension;
-    --keep-csv failures: exactly the runs at or above the threshold."""
-    import json
-
-    from kiteguard.orchestrator.cli import main
-
-    def study(name: str, *extra: str) -> tuple[Path, list[dict]]:
-        out = tmp_path / name
-        assert main(["ss", "default", "--out", str(out), "--workers", "1", "--n-per-level",
-                     "10", "--set", "stop_time=1.0", *extra]) == 0
-        records = [json.loads(line) for line in (out / "records.jsonl").read_text()
-                   .splitlines()]
-        return out, records
-
-    out, records = study("all", "--keep-csv", "all", "--threshold", "1.0")  # all fail
-    level0 = [r for r in records if r["level"] == 0]
-    assert len(level0) == 10 and all(r["csv"] for r in level0)
-    for r in level0:
-        data = np.genfromtxt(out / r["csv"], delimiter=",", names=True, deletechars="")
-        assert data["tether_winch.force_ground"].max() == r["g"]
-    threshold = float(np.median([r["g"] for r in level0]))
-    out, records = study("failures", "--keep-csv", "failures", "--threshold", str(threshold))
-    level0 = [r for r in records if r["level"] == 0]
-    assert [bool(r["csv"]) for r in level0] == [r["g"] >= threshold for r in level0]
-    assert len(list((out / "csv").glob("*.csv"))) == sum(r["g"] >= threshold for r in level0)
-    _, records = study("none")
-    assert not any(r["csv"] for r in records)

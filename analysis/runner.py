@@ -1,0 +1,193 @@
+"""The resumable ensemble runner that every study (``ss``, ``mc``, the evaluation) goes through.
+
+A study directory holds ``settings.json`` (what the study is; a resume must
+match it) and ``records.jsonl``, an append-only log with one line per finished
+evaluation, written and flushed as it completes: its ``id`` (unique in the
+study), the study's own fields (level, chain, seed, ...), and the outcome:
+``g``, ``status`` (``ok``, ``crash``, ``error``, ``timeout``), ``error``,
+``csv`` (the kept run data, relative to ``csv/``) and ``run`` (the run's
+summary fields). :func:`run_ensemble` takes every evaluation it finds there and
+evaluates only the others, so a study killed at any moment and resumed ends
+with the same records, each id exactly once: a killed evaluation is re-run, a
+recorded one never is. A last line cut by a kill is dropped on resume.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from .subset import ERROR, TIMEOUT, VALID, Evaluator, OnResult, Outcome, Sample
+
+RECORDS = "records.jsonl"
+SETTINGS = "settings.json"
+CSV_DIR = "csv"  # study-directory folder of the kept run data
+MAX_ERROR_FRACTION = 0.01
+"""Default limit of the share of evaluations without information (errors, time-outs)."""
+
+
+class StudyError(RuntimeError):
+    """The study directory does not fit the requested study (exists, other settings, diverged)."""
+
+
+def clean(obj: Any) -> Any:
+    """Replace non-finite floats by None (recursively) so the JSON is strict."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [clean(v) for v in obj]
+    return obj
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Write strict JSON atomically (a kill leaves the old file or the new one)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(clean(obj), indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+class Journal:
+    """``settings.json`` and the append-only ``records.jsonl`` of a study directory."""
+
+    def __init__(self, out: Path, settings: dict[str, Any], resume: bool = False) -> None:
+        self.out = Path(out)
+        self.settings = json.loads(json.dumps(clean(settings)))
+        self.done: dict[int, dict[str, Any]] = {}
+        self.n_reused = 0
+        self.n_evaluated = 0
+        stored = self.out / SETTINGS
+        if stored.exists():
+            if not resume:
+                raise StudyError(f"{self.out} holds a study already; resume it or choose "
+                                 f"another directory")
+            old = json.loads(stored.read_text())
+            if old != self.settings:
+                raise StudyError(f"{self.out}: settings differ from the stored study: "
+                                 f"{old} != {self.settings}")
+            self._load(self.out / RECORDS)
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_json(stored, self.settings)
+        self._log: IO[str] = (self.out / RECORDS).open("a")
+
+    def _load(self, records: Path) -> None:
+        """Read the finished records; drop a last line cut by a kill."""
+        if not records.exists():
+            return
+        text = records.read_bytes()
+        good = text.rfind(b"\n") + 1
+        if good < len(text):
+            with records.open("r+b") as f:
+                f.truncate(good)
+        for line in text[:good].decode().splitlines():
+            rec = json.loads(line)
+            self.done[int(rec["id"])] = rec
+
+    def append(self, record: dict[str, Any]) -> None:
+        """Log one finished evaluation (flushed at once)."""
+        self._log.write(json.dumps(clean(record)) + "\n")
+        self._log.flush()
+        self.done[int(record["id"])] = record
+        self.n_evaluated += 1
+
+    def records(self) -> list[dict[str, Any]]:
+        """All records, by id."""
+        return [self.done[k] for k in sorted(self.done)]
+
+    def close(self) -> None:
+        self._log.close()
+
+
+def outcome_record(outcome: Outcome) -> dict[str, Any]:
+    """The outcome's fields of a record."""
+    return {"g": outcome.g, "status": outcome.status, "error": outcome.error,
+            "csv": outcome.csv, "run": outcome.run}
+
+
+def record_outcome(record: dict[str, Any]) -> Outcome:
+    """The outcome a record holds."""
+    g = math.nan if record["g"] is None else float(record["g"])
+    return Outcome(g, record["status"], record["error"], record.get("run"), record.get("csv"))
+
+
+def run_ensemble(journal: Journal, evaluator: Evaluator,
+                 items: Sequence[tuple[int, Sample, dict[str, Any]]],
+                 on_result: OnResult | None = None) -> list[Outcome]:
+    """Outcomes of ``items`` (id, sample, record fields) in order.
+
+    Recorded ids are taken from the journal; the others are evaluated together
+    and each is recorded as it completes.
+    """
+    outcomes: list[Outcome | None] = [None] * len(items)
+    missing = []
+    for i, (key, _, _) in enumerate(items):
+        if key in journal.done:
+            outcomes[i] = record_outcome(journal.done[key])
+            journal.n_reused += 1
+            if on_result is not None:
+                on_result(i, outcomes[i])
+        else:
+            missing.append(i)
+    if missing:
+        def record(j: int, outcome: Outcome) -> None:
+            i = missing[j]
+            key, _, fields = items[i]
+            journal.append({"id": key, **fields, **outcome_record(outcome)})
+            outcomes[i] = outcome
+            if on_result is not None:
+                on_result(i, outcome)
+
+        evaluator.map([items[i][1] for i in missing], record)
+    return [o for o in outcomes if o is not None]
+
+
+@contextlib.contextmanager
+def open_executor(model: Any, workers: int | None = None, scheduler: str | None = None,
+                  timeout: float | None = None) -> Iterator[Evaluator]:
+    """Local sandboxes (``workers``, default all cores) or the Dask scheduler at ``scheduler``."""
+    from .executors import DaskExecutor, LocalExecutor
+
+    if scheduler:
+        from distributed import Client
+
+        with Client(scheduler) as client:
+            yield DaskExecutor(model, client, timeout)
+        return
+    executor = LocalExecutor(model, workers or os.cpu_count() or 1, timeout)
+    try:
+        yield executor
+    finally:
+        executor.close()
+
+
+def error_report(records: Sequence[dict[str, Any]], limit: float,
+                 n_listed: int = 20) -> dict[str, Any]:
+    """Counts by status, the share without information and whether it passes ``limit``."""
+    n = len(records)
+    counts = {s: sum(r["status"] == s for r in records) for s in (*VALID, ERROR, TIMEOUT)}
+    bad = [r for r in records if r["status"] not in VALID]
+    fraction = len(bad) / n if n else 0.0
+    return {"counts": counts, "error_fraction": fraction, "limit": limit,
+            "over_limit": fraction > limit,
+            "first": [{"id": r["id"], "status": r["status"], "error": r["error"]}
+                      for r in bad[:n_listed]]}
+
+
+def warn_errors(report: dict[str, Any], what: str) -> None:
+    """Say loudly on stderr that a study's error share passed its limit."""
+    if not report["over_limit"]:
+        return
+    counts = report["counts"]
+    print(f"\nWARNING: {what}: {100 * report['error_fraction']:.2f} % of the evaluations gave "
+          f"no result ({counts[ERROR]} errors, {counts[TIMEOUT]} time-outs), above the limit "
+          f"of {100 * report['limit']:.2f} %. The probabilities are conditional on a "
+          f"successful evaluation and may be wrong. First ones:", file=sys.stderr)
+    for r in report["first"][:5]:
+        print(f"  id {r['id']}: {r['status']}: {r['error']}", file=sys.stderr)
