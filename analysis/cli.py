@@ -37,7 +37,8 @@ def _runner_args(p: argparse.ArgumentParser, default_workers: str) -> None:
                         "needs failures and nominal runs: all)")
     p.add_argument("--signals", type=_signals, default=None, metavar="LIST",
                    help="comma-separated role.variable columns the kept data hold, or 'all' "
-                        f"(default: {','.join(KEPT_SIGNALS)})")
+                        f"(default: the {len(KEPT_SIGNALS)} signals steps B and C read, "
+                        "kiteguard.analysis.rundata.KEPT_SIGNALS)")
     p.add_argument("--max-error-fraction", type=float, default=MAX_ERROR_FRACTION,
                    metavar="F", help="share of runs without a result (errors, time-outs) "
                                      "above which the study warns and exits with 1 "
@@ -63,6 +64,9 @@ def add_ss(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="stop after this many levels (default: file or 20)")
     p.add_argument("--threshold", type=float, default=None,
                    help="failure threshold of g (default: 2000 N, or the problem's)")
+    p.add_argument("--adapt-every", type=int, default=None, metavar="CHAINS",
+                   help="chains per adaptation group, which run together as one batch (default: "
+                        "file or 10; with many workers use at least the number of workers)")
     p.add_argument("--proposal", choices=PROPOSALS, default=None,
                    help="MCMC proposal: mma (modified Metropolis, the paper's) or acs "
                         f"(adaptive conditional sampling) (default: file or {DEFAULT_PROPOSAL})")
@@ -81,6 +85,7 @@ def run_ss(args: argparse.Namespace) -> int:
                            args.overrides, args.fmu_dir, progress=True,
                            keep_csv=args.keep_csv, signals=args.signals, timeout=args.timeout,
                            proposal=args.proposal, max_levels=args.max_levels,
+                           adapt_every=args.adapt_every,
                            max_error_fraction=args.max_error_fraction)
     except (StudyError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -171,6 +171,7 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
              fmu_dir: Path | None = None, progress: bool = False, keep_csv: str = "none",
              signals: list[str] | None = None, timeout: float | None = None,
              proposal: str | None = None, max_levels: int | None = None,
+             adapt_every: int | None = None,
              max_error_fraction: float = MAX_ERROR_FRACTION) -> dict[str, Any]:
     """Subset simulation of a YAML file: an analytic problem (``problem:`` key) or a scenario.
 
@@ -228,7 +229,7 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
     settings = {"n_per_level": n_per_level or options.get("n_per_level", 1000),
                 "p_s": options.get("p_s", 0.1),
                 "max_levels": max_levels or options.get("max_levels", 20),
-                "adapt_every": options.get("adapt_every", 10),
+                "adapt_every": adapt_every or options.get("adapt_every", 10),
                 "proposal": proposal or options.get("proposal", DEFAULT_PROPOSAL),
                 "seed": seed if seed is not None else options.get("seed", 0)}
     common = {"problem": problem, "resume": resume, "progress": progress,

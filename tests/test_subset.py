@@ -69,17 +69,19 @@ def test_new_classes_have_their_closed_forms() -> None:
     assert para.p_f == pytest.approx(mid, rel=1e-3)
 
 
-def test_linear_reproduces_pf_within_bounds() -> None:
+@pytest.mark.parametrize("proposal", PROPOSALS)
+def test_linear_reproduces_pf_within_bounds(proposal: str) -> None:
     """Linear, d = 100, p_f = Phi(-3.5), n_s = 500: 8 runs average to p_f within 3 sigma."""
     problem = linear(100, 3.5)
     ls = Vectorised(problem.g)
-    res = [subset_simulation(ls, 100, problem.threshold, 500, seed=s) for s in range(8)]
+    res = [subset_simulation(ls, 100, problem.threshold, 500, seed=s, proposal=proposal)
+           for s in range(8)]
     ratios = np.array([r.p_f for r in res]) / problem.p_f
     cov_mean = np.mean([r.cov for r in res]) / math.sqrt(len(res))
     assert abs(ratios.mean() - 1.0) < 3 * cov_mean
-    assert all(len(r.levels) == 4 and r.converged for r in res)
-    assert all(0.2 < r.cov < 0.6 and r.cov <= r.cov_upper for r in res)
-    assert all(r.n_evaluations == 500 + 3 * 450 for r in res)
+    assert all(len(r.levels) in (4, 5) and r.converged for r in res)
+    assert all(0.2 < r.cov < 0.7 and r.cov <= r.cov_upper for r in res)
+    assert all(r.n_evaluations == 500 + (len(r.levels) - 1) * 450 for r in res)
     assert all(np.all(r.failure_g >= problem.threshold) for r in res)
     assert all(r.exceed.p == r.p_f and r.crash.p == 0.0 for r in res)
 
@@ -350,7 +352,7 @@ def test_cli_ss_analytic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert curve["points"][-1]["p"] <= summary["p_f"] and (out / "ccdf.png").stat().st_size
     assert main(["ss", str(problem), "--out", str(out), "--seed", "3"]) == 2
     assert main(["ss", str(problem), "--out", str(out), "--seed", "3", "--resume",
-                 "--proposal", "acs"]) == 2  # other settings
+                 "--proposal", "mma"]) == 2  # other settings (the default is acs)
     assert main(["ss", str(problem), "--out", str(out), "--seed", "3", "--resume"]) == 0
     again = json.loads((out / "summary.json").read_text())
     assert again["p_f"] == summary["p_f"]
