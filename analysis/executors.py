@@ -16,9 +16,10 @@ time-out.
 
 How an AWE run becomes an outcome (:meth:`AWEModel.build`): ``g`` is the
 maximum of the logged signal (default the ground tether force) over the rows
-logged; status ``ok`` if the run completed, ``crash`` if it stopped on a
-physical crash (the master's ``crashed``: ground contact), else ``error``
-(an FMU error, a non-finite output; the message is kept).
+logged; status ``crash`` if the master reports a physical crash (``crashed``:
+ground contact, or a logged altitude at or below 0), else ``ok`` if the run
+completed, else ``error`` (an FMU error, a non-finite output; the message is
+kept).
 """
 
 from __future__ import annotations
@@ -35,7 +36,17 @@ from typing import Any, Protocol
 import numpy as np
 
 from . import rundata, sandbox
-from .subset import CRASH, ERROR, OK, Evaluator, OnResult, Outcome, Sample, outcome_of
+from .subset import (
+    CRASH,
+    ERROR,
+    OK,
+    Evaluator,
+    OnResult,
+    Outcome,
+    Sample,
+    complete,
+    outcome_of,
+)
 
 FORCE_SIGNAL = "tether_winch.force_ground"
 KEEP_CSV = ("none", "failures", "all")
@@ -100,10 +111,10 @@ class AWEModel:
             values = result.signal(self.signal)
             values = values[np.isfinite(values)]
             g = float(values.max()) if values.size else math.nan
-            if summary["status"] == "ok":
-                outcome = outcome_of(g)
-            elif summary.get("crashed"):
+            if summary.get("crashed"):
                 outcome = Outcome(g, CRASH, summary.get("crash_reason"))
+            elif summary["status"] == "ok":
+                outcome = outcome_of(g)
             else:
                 outcome = Outcome(math.nan, ERROR, summary["error"])
             outcome.run = {k: v for k, v in summary.items() if k not in _RUN_DROP}
@@ -174,7 +185,7 @@ class LocalExecutor(Evaluator):
                 outcomes[i] = fut.result()
                 if on_result is not None:
                     on_result(i, outcomes[i])
-        return [o for o in outcomes if o is not None]
+        return complete(outcomes)
 
     def close(self) -> None:
         """Stop the sandboxes."""
@@ -209,8 +220,5 @@ class DaskExecutor(Evaluator):
                                                     f"{fut.exception()!r}"))
             if on_result is not None:
                 on_result(i, outcomes[i])
-        return [o for o in outcomes if o is not None]
-
-    def close(self) -> None:
-        """Nothing to stop here: the workers' sandboxes end with the workers."""
+        return complete(outcomes)
 

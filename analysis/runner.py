@@ -23,7 +23,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from .subset import ERROR, TIMEOUT, VALID, Evaluator, OnResult, Outcome, Sample
+from .subset import ERROR, TIMEOUT, VALID, Evaluator, OnResult, Outcome, Sample, complete
 
 RECORDS = "records.jsonl"
 SETTINGS = "settings.json"
@@ -145,7 +145,7 @@ def run_ensemble(journal: Journal, evaluator: Evaluator,
                 on_result(i, outcome)
 
         evaluator.map([items[i][1] for i in missing], record)
-    return [o for o in outcomes if o is not None]
+    return complete(outcomes)
 
 
 @contextlib.contextmanager

@@ -35,8 +35,7 @@ Algorithm (paper Sec. "Upset Condition Generation", Algorithm 1):
     ``x~ = rho u + sqrt(1 - rho^2) z`` with ``sigma = min(lambda, 1)``,
     ``rho = sqrt(1 - sigma^2)``; it leaves N(0, I) invariant by itself. The
     default: it also holds on a strongly curved failure domain in high
-    dimension, where modified Metropolis scatters (c.o.v. across runs 1.7
-    against 0.56 on the d = 100 paraboloid of the benchmark);
+    dimension, where modified Metropolis scatters from run to run;
 
 - the spread adapts (Papaioannou et al. 2015): ``sigma = lambda`` for every
   component, chains run in groups of ``adapt_every`` (one step of a group is
@@ -47,7 +46,7 @@ Algorithm (paper Sec. "Upset Condition Generation", Algorithm 1):
   original aCS does) ties each chain's proposal to its own seed through
   ``d`` numbers estimated from ``n_c`` seeds; the chains then no longer keep
   the conditional distribution, and the estimate drifts low by a share that
-  grows like ``d / n_c`` (on the outside of a sphere, d = 200: 57 % low);
+  grows like ``d / n_c``;
 - stop once the threshold reaches the failure threshold (equivalently, for a
   continuous ``g``, more than ``n_s p_s`` samples fail: the paper's rule);
   ``p_f = prod_j p_j * n_f / n_s``;
@@ -72,7 +71,6 @@ OK, CRASH, ERROR, TIMEOUT = "ok", "crash", "error", "timeout"
 VALID = (OK, CRASH)  # statuses that carry information about failure
 PROPOSALS = ("mma", "acs")
 DEFAULT_PROPOSAL = "acs"
-
 
 
 @dataclass
@@ -104,6 +102,7 @@ class Batch:
 
     @classmethod
     def of(cls, outcomes: list[Outcome]) -> Batch:
+        """The batch of these outcomes (a crash keeps its g, an error has none)."""
         return cls(np.array([o.g if o.status in VALID else math.nan for o in outcomes],
                             dtype=float), [o.status for o in outcomes],
                    [o.error for o in outcomes])
@@ -115,6 +114,7 @@ class Batch:
 
     @property
     def crashed(self) -> np.ndarray:
+        """Mask of the crashes."""
         return np.asarray(self.status) == CRASH
 
     @property
@@ -145,6 +145,14 @@ class Evaluator:
 
     def __call__(self, u: np.ndarray, on_result: OnResult | None = None) -> Batch:
         return Batch.of(self.map([Sample(u=row) for row in u], on_result))
+
+
+def complete(outcomes: list[Outcome | None]) -> list[Outcome]:
+    """The outcomes of a batch, every one present (a lost evaluation is a bug, not a gap)."""
+    missing = [i for i, o in enumerate(outcomes) if o is None]
+    if missing:
+        raise RuntimeError(f"evaluations {missing} of the batch returned no outcome")
+    return [o for o in outcomes if o is not None]
 
 
 def outcome_of(value: float) -> Outcome:
