@@ -50,6 +50,7 @@ from .subset import (
 
 FORCE_SIGNAL = "tether_winch.force_ground"
 KEEP_CSV = ("none", "failures", "all")
+WARM_UP_S = 1.0  # s simulated when a sandbox builds a scenario model
 _RUN_DROP = ("scenario", "scenario_file", "theta", "stop_time_s", "step_size_s", "seed",
              "status", "error")  # summary fields the record holds elsewhere or the settings
 
@@ -95,7 +96,11 @@ class AWEModel:
         from kiteguard.orchestrator.master import System
         from kiteguard.orchestrator.scenario import load_scenario
 
-        system = System(load_scenario(self.scenario, list(self.overrides)), self.fmu_dir)
+        scenario = load_scenario(self.scenario, list(self.overrides))
+        system = System(scenario, self.fmu_dir)
+        # the first steps compile the models' kernels (seconds with a cold cache): do it
+        # here, so that the per-sample wall-time limit measures simulations only
+        system.run(seed=0, stop_time=min(WARM_UP_S, scenario.stop_time))
         if self.signal not in system.log_columns:
             raise ValueError(f"signal {self.signal!r} is not logged by {self.scenario}")
         if self.keep_csv != "none":  # a declared signal the scenario lacks fails here, once

@@ -156,6 +156,9 @@ class SandboxPool:
         with self._lock:
             idle = self._idle.setdefault(model, [])
             box = idle.pop() if idle else None
+        if box is not None and not box.alive:  # died while idle: not this sample's fault
+            box.kill()
+            box = None
         if box is None:
             box = Sandbox(model)
         outcome = box.evaluate(sample, timeout)
