@@ -24,15 +24,16 @@ import numpy as np
 
 from kiteguard.analysis import sandbox
 from kiteguard.analysis.executors import AWEModel, DaskExecutor, LocalExecutor
-from kiteguard.analysis.study import AWE_THRESHOLD, run_study
+from kiteguard.analysis.study import run_study
 from kiteguard.analysis.subset import Evaluator, Sample
+from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
 
 
 def timed_study(executor: Evaluator, model: AWEModel, out: Path, n: int,
                 levels: int) -> dict[str, Any]:
     """Run the study on a warm executor; wall time, runs, cycles and the g values."""
     start = time.perf_counter()
-    run_study(out, executor, model.dimension, AWE_THRESHOLD, n_per_level=n, max_levels=levels)
+    run_study(out, executor, model.dimension, RUPTURE_FORCE, n_per_level=n, max_levels=levels)
     wall = time.perf_counter() - start
     records = [json.loads(line) for line in (out / "records.jsonl").read_text().splitlines()]
     cycles = sum((r["run"] or {}).get("cycles_completed", 0) for r in records)
