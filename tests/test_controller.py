@@ -311,6 +311,19 @@ def test_winch_compensates_the_load_and_bounds_the_acceleration() -> None:
     assert advanced == integral  # anti-windup: frozen while bounded
 
 
+def test_winch_without_feedforward_is_the_papers_plain_pi() -> None:
+    """feedforward off: tau = k_p e + integral(k_i e), no load term, no floor, no ceiling;
+    the integral stops at the torque limit."""
+    kp, ki, limit, r = GAINS
+    tau, integral = torque(0.0, 0.01, 1700.0, 1600.0, -6.0, -5.0, -2.0, *GAINS, False)
+    assert integral == pytest.approx(ki * 100.0 * 0.01)
+    assert tau == pytest.approx(kp * 100.0 + integral)  # the floor and ceiling do not act
+    tau, frozen = torque(integral, 0.01, 1.0e5, 1600.0, 4.0, -5.0, math.inf, *GAINS, False)
+    assert tau == limit and frozen == integral  # saturated: anti-windup
+    on, _ = torque(0.0, 0.01, 1600.0, 1600.0, 4.0, -5.0, math.inf, *GAINS, True)
+    assert torque(0.0, 0.01, 1600.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)[0] == on
+
+
 def test_winch_reel_speed_floor_stops_reeling_in() -> None:
     # tension far below the set point would reel in; at the floor the drum accelerates out
     tau, _ = torque(0.0, 0.01, 100.0, 1600.0, -6.0, -5.0, math.inf, *GAINS)
@@ -521,3 +534,17 @@ def test_launch_flies_to_the_re_entry_waypoint_under_power(fmu_dir: Path) -> Non
     re_entry = np.array(waypoint(c.params, c.state[State.trigger_s]))
     assert np.linalg.norm(position - re_entry) < 30.0  # 256 m away at the start
     assert run.summary["min_airspeed_m_s"] > 15.0
+
+
+def test_the_paper_profile_flies_one_pumping_cycle(fmu_dir: Path) -> None:
+    """scenarios/paper.yaml: the additions switched off, one cycle per run (stop_when)."""
+    scenario = load_scenario("paper")
+    assert scenario.components["controller"].parameters == {
+        "initial_mode": TO_TRACTION, "force_excess_gain": 0.0, "airspeed_reserve_gain": 0.0,
+        "airspeed_bandwidth": 1e12, "accel_bandwidth": 1e12,
+        "lift_priority_alpha": math.pi / 2, "winch_load_feedforward": False}
+    summary = System(scenario, fmu_dir, execution="in_process").run(seed=1).summary
+    assert summary["status"] == "ok" and summary["end_reason"] == "stop_when"
+    assert summary["cycles_completed"] == 1 and not summary["crashed"]
+    [cycle] = summary["cycles"]
+    assert 100.0 < cycle["duration_s"] < 200.0 and 2000.0 < cycle["mean_power_W"] < 6000.0

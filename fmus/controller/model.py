@@ -253,6 +253,10 @@ class PumpingCycleController(Ports):
         Parameter("tether_length_floor", 200.0, "m", "winch: no reeling in below this length "
                   "(floor 0 m/s in every mode)",
                   minimum=0.0, maximum=1e4),
+        Parameter("winch_load_feedforward", True, "1", "winch: cancel the measured load and "
+                  "friction torque and bound the PI part by the drum's acceleration limit, with "
+                  "the reel-speed floors and the airspeed reserve's ceiling; false: the paper's "
+                  "plain PI from the force error to the torque", "Boolean"),
         Parameter("torque_limit", 400.0, "N.m", "drum torque limit",
                   minimum=0.0, maximum=1e5),
         Parameter("initial_mode", LAUNCH, "1", "flight mode at t = 0 (0 launch, 4 transition "
@@ -324,7 +328,7 @@ def advance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: 
                            state[State.force_set], inputs[Input.reel_speed],
                            reel_speed_floor(params, inputs, state[State.mode]), accel_max,
                            params[Param.kp], params[Param.ki], params[Param.torque_limit],
-                           DRUM_RADIUS)
+                           DRUM_RADIUS, params[Param.winch_load_feedforward] != 0.0)
     state[State.integral] = integral
     outputs[Output.delta_a_cmd] = da
     outputs[Output.delta_e_cmd] = de

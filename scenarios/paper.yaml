@@ -1,0 +1,42 @@
+# The paper's controller profile (Rapp & Schmehl; cascade of Rapp et al. 2019) flying one
+# pumping cycle of the AP2 in the paper's wind, from the re-entry waypoint (as nominal.yaml).
+#
+# The path loop inverts for the tether-force set point only (the paper's Eqs. bank_set,
+# alpha_set): no measured-tension term (force_excess_gain 0), no airspeed reserve, the
+# measured airspeed and acceleration unfiltered (bandwidths 1e12 rad/s), no lift priority
+# (lift_priority_alpha 90 deg: the C_L limit never acts), and the winch is the paper's plain
+# PI from the force error to the torque (no load feed-forward, no reel-speed floors). Kept
+# from the project's controller: the path rotation with its 1 deg freeze, the set-point
+# shaping, the retraction trigger, and the traction force margin that adapts alpha_set to
+# 5 deg (without it the wing and the winch both hold F_set and the reel-out speed is left
+# undetermined: the tether stops short of its 800 m and no cycle ends).
+#
+# One run is one pumping cycle: it ends at the end of the retraction (cycle_count 1), at
+# 400 s at the latest.
+name: paper
+description: one pumping cycle of the AP2 with the paper's controller profile
+stop_time: 400.0
+step_size: 0.01
+stop_when: {signal: controller.cycle_count, above: 0.5}
+noise:
+  seed: 1
+components:
+  wind:
+    fmu: builtin:wind
+    step_size: 0.1
+    parameters: {intensity: 2}
+  aircraft:
+    fmu: builtin:aircraft
+    parameters: {position0_O_x: 76.195, position0_O_y: -189.292, position0_O_z: -284.364,
+                 velocity0_O_x: -14.489, velocity0_O_y: 0.0, velocity0_O_z: -3.882,
+                 yaw0: 3.141592653589793, pitch0: 0.1925}
+  tether_winch:
+    fmu: builtin:tether_winch
+    parameters: {length0: 350.0}
+  controller:
+    fmu: builtin:controller
+    parameters: {initial_mode: 4, force_excess_gain: 0.0, airspeed_reserve_gain: 0.0,
+                 airspeed_bandwidth: 1.0e+12, accel_bandwidth: 1.0e+12,
+                 lift_priority_alpha: 1.5707963267948966, winch_load_feedforward: false}
+logging:
+  interval: 0.1
