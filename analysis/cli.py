@@ -282,9 +282,8 @@ HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
-def _user_errors() -> tuple[type[BaseException], ...]:
-    """Errors of the input (scenario, study folder, data), not of kiteguard: exit 2."""
-    return (StudyError, FileNotFoundError, MemoryError, ValueError)
+USER_ERRORS = (StudyError, FileNotFoundError, MemoryError, ValueError)
+"""Errors of the input (scenario, study folder, data), not of kiteguard: exit 2."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -295,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
         for problem in exc.problems:
             print(f"error: {problem}", file=sys.stderr)
         return 2
-    except _user_errors() as exc:
+    except USER_ERRORS as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

@@ -35,15 +35,11 @@ class ScenarioError(Exception):
 
 
 class SimulationError(Exception):
-    """A run that stopped: an FMU status other than OK, or a NaN/Inf output.
-
-    ``steps_done`` and ``rows_done`` say how far the run got (base steps, logged rows).
-    """
+    """A run that stopped: an FMU status other than OK, or a NaN/Inf output."""
 
     def __init__(self, file: str, component: str, variable: str, time: float,
-                 message: str, steps_done: int = 0, rows_done: int = 0) -> None:
+                 message: str) -> None:
         self.file, self.component, self.variable, self.time = file, component, variable, time
-        self.steps_done, self.rows_done = steps_done, rows_done
         where = f"{file}: component '{component}'"
         if variable:
             where += f", variable '{variable}'"

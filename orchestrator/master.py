@@ -113,7 +113,7 @@ class System:
         return FmuSlave(comp, path, checked.descriptions[role])
 
     def _lay_out_bus(self) -> None:
-        """Noise, then every role's outputs (the columns), then constant and override slots."""
+        """The columns: noise, then every role's outputs; their start values."""
         self.columns = [f"noise.{c}" for c in NOISE_CHANNELS]
         for slave in self.slaves:
             self.columns += [f"{slave.role}.{v['name']}" for v in role_variables(slave.role,
@@ -190,11 +190,13 @@ class System:
         try:
             self._initialize(theta, stop)
             self.builder.record()
-            finite = self._finite_noise_steps(theta, steps)
+            bad = self._first_bad_sample(theta, steps)
+            finite = steps if bad is None else min(steps, math.ceil(
+                bad / NOISE_RATE / sc.step_size - 1e-9))
             done = self._loop(finite, bar)
             stopped = done < finite
             if not stopped and done < steps:
-                raise self._bad_noise(theta)
+                raise self._bad_noise(theta, bad)
         except SimulationError as exc:
             summary["status"], summary["error"] = "error", str(exc)
         else:
@@ -235,7 +237,6 @@ class System:
         if theta.ndim != 2 or theta.shape[1] != 3 or theta.shape[0] < needed:
             raise ValueError(f"theta must have shape (>= {needed}, 3) for {stop} s, "
                              f"got {theta.shape}")
-        self._theta_in_use = theta  # the plan points into it
         return theta, seed, source
 
     def _initialize(self, theta: np.ndarray, stop: float) -> None:
@@ -286,17 +287,13 @@ class System:
             self._apply_overrides(done)
         return done
 
-    def _finite_noise_steps(self, theta: np.ndarray, steps: int) -> int:
-        """Base steps before the first step that would take a non-finite theta sample."""
-        h, needed = self.scenario.step_size, math.ceil(steps * self.scenario.step_size
-                                                        * NOISE_RATE - 1e-9)
+    def _first_bad_sample(self, theta: np.ndarray, steps: int) -> int | None:
+        """The first theta sample a run of ``steps`` takes that is not finite, if any."""
+        needed = math.ceil(steps * self.scenario.step_size * NOISE_RATE - 1e-9)
         bad = np.flatnonzero(~np.isfinite(theta[:needed]).all(axis=1))
-        if not bad.size:
-            return steps
-        return min(steps, math.ceil(bad[0] / NOISE_RATE / h - 1e-9))
+        return int(bad[0]) if bad.size else None
 
-    def _bad_noise(self, theta: np.ndarray) -> SimulationError:
-        row = int(np.flatnonzero(~np.isfinite(theta).all(axis=1))[0])
+    def _bad_noise(self, theta: np.ndarray, row: int) -> SimulationError:
         channel = int(np.flatnonzero(~np.isfinite(theta[row]))[0])
         return SimulationError(self.scenario.file, "noise", NOISE_CHANNELS[channel],
                                row / NOISE_RATE, f"theta sample {row} is {theta[row, channel]} "

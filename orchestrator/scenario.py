@@ -256,12 +256,12 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
         problems.append(Problem(file, f"order must list exactly the scenario's components "
                                 f"(missing: {missing}, not in components: {extra})", key="order"))
     stop = float(data["stop_time"])
-    if not _multiple(stop, base):
-        problems.append(Problem(file, f"stop_time {stop} is not a multiple of step_size {base}",
-                                key="stop_time"))
-    elif stop / base > MAX_STEPS:
+    if stop / base > MAX_STEPS:
         problems.append(Problem(file, f"{stop / base:.3g} steps of {base} s: at most "
                                 f"{MAX_STEPS:.0e} per run", key="stop_time"))
+    elif not _multiple(stop, base):
+        problems.append(Problem(file, f"stop_time {stop} is not a multiple of step_size {base}",
+                                key="stop_time"))
     noise = data.get("noise", {})
     if "seed" in noise and type(noise["seed"]) is not int:
         problems.append(Problem(file, f"seed {noise['seed']!r} is not an integer",
