@@ -51,20 +51,26 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
                  fmu_dir: str | None = None, progress: bool = False, resume: bool = False,
                  scheduler: str | None = None, keep_csv: str = "none",
                  signals: Sequence[str] | None = None, timeout: float | None = None,
-                 threshold: float = RUPTURE_FORCE,
+                 threshold: float | None = None,
                  max_error_fraction: float = MAX_ERROR_FRACTION,
                  execution: str = "in_process") -> dict[str, Any]:
     """Run (or resume) a campaign in ``out``; return and write its statistics.
 
+    ``threshold`` None: the limit of the scenario's ``upset`` (2 kN of the tether force at
+    the aircraft by default), which also names the signal whose maximum is g.
     ``execution`` says how the built-in components run (FMUs give the same results).
     """
+    from kiteguard.orchestrator.scenario import load_scenario
+
     out = Path(out)
+    signal, limit = load_scenario(str(scenario), list(overrides)).upset
+    threshold = limit if threshold is None else threshold
     settings = {"scenario": str(scenario), "overrides": list(overrides),
-                "first_seed": first_seed, "seeds": seeds, "threshold": threshold,
+                "first_seed": first_seed, "seeds": seeds, "signal": signal, "threshold": threshold,
                 "keep_csv": keep_csv, "signals": list(signals) if signals else None,
                 "timeout_s": timeout}
     journal = Journal(out, settings, resume)
-    model = AWEModel(str(scenario), tuple(overrides), fmu_dir, keep_csv=keep_csv,
+    model = AWEModel(str(scenario), tuple(overrides), fmu_dir, signal=signal, keep_csv=keep_csv,
                      csv_dir=str((out / CSV_DIR).resolve()), threshold=threshold,
                      signals=tuple(signals) if signals else None, execution=execution)
     model.check()
@@ -88,7 +94,7 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
             bar.close()
     records = journal.records()
     mc = estimate(records, threshold)
-    stats = clean({**statistics(records), "probabilities": mc.summary(),
+    stats = clean({**statistics(records, threshold), "probabilities": mc.summary(),
                    "errors": error_report(records, max_error_fraction)})
     write_json(out / "campaign.json", {**settings, **stats})
     ccdf.write(out, mc.ccdf, threshold, f"{Path(scenario).stem}: {len(records)} runs")
@@ -111,7 +117,8 @@ def _describe(values: Sequence[float]) -> dict[str, float] | None:
             "max": float(x.max())}
 
 
-def statistics(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def statistics(records: Sequence[dict[str, Any]],
+               rupture_force: float = RUPTURE_FORCE) -> dict[str, Any]:
     """Acceptance figures and force-peak distribution of a campaign's records.
 
     A record holds the run's ``seed``, ``status`` and ``run`` (its summary fields,
@@ -152,7 +159,7 @@ def statistics(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "alpha_max_rad": per_run("alpha_max_rad"),
         "cycle_force_peak_N": _describe(peaks.tolist()),
         "cycle_force_peak_q99_N": float(np.quantile(peaks, 0.99)) if peaks.size else None,
-        "cycles_above_rupture": int(np.sum(peaks > RUPTURE_FORCE)),
+        "cycles_above_rupture": int(np.sum(peaks > rupture_force)),
         "upset_runs": [r["seed"] for r in runs if r.get("upset")],
         "threshold_predictors": threshold_predictors(cycles),
     }

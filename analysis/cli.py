@@ -89,7 +89,9 @@ def add_ss(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--max-levels", type=int, default=None,
                    help="stop after this many levels (default: file or 20)")
     p.add_argument("--threshold", type=float, default=None,
-                   help="failure threshold of g (default: 2000 N, or the problem's)")
+                   help="failure threshold of g (default: the scenario's upset limit, 2000 N "
+                        "of the tether force at the aircraft unless it says otherwise; or the "
+                        "problem's)")
     p.add_argument("--adapt-every", type=int, default=None, metavar="CHAINS",
                    help="chains per adaptation group, which run together as one batch (default: "
                         "file or 10; with many workers use at least the number of workers)")

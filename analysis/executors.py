@@ -15,11 +15,11 @@ wall-time limit (s): a run that takes longer is killed and recorded as a
 time-out.
 
 How an AWE run becomes an outcome (:meth:`AWEModel.build`): ``g`` is the
-maximum of the logged signal (default the ground tether force) over the rows
-logged; status ``crash`` if the master reports a physical crash (``crashed``:
-ground contact, or a logged altitude at or below 0), else ``ok`` if the run
-completed, else ``error`` (an FMU error, a non-finite output; the message is
-kept).
+maximum of the logged signal (the scenario's ``upset`` signal; default the tether
+force at the aircraft) over the rows logged; status ``crash`` if the master reports a
+physical crash (``crashed``: ground contact, or a logged altitude at or below 0), else
+``ok`` if the run completed, else ``error`` (an FMU error, a non-finite output; the
+message is kept).
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from kiteguard.orchestrator.scenario import DEFAULT_UPSET
+
 from . import rundata, sandbox
 from .subset import (
     CRASH,
@@ -48,7 +50,6 @@ from .subset import (
     outcome_of,
 )
 
-FORCE_SIGNAL = "tether_winch.force_ground"
 KEEP_CSV = ("none", "failures", "all")
 WARM_UP_S = 1.0  # s simulated when a sandbox builds a scenario model
 _RUN_DROP = ("scenario", "scenario_file", "theta", "stop_time_s", "step_size_s", "seed",
@@ -77,7 +78,7 @@ class AWEModel:
     scenario: str
     overrides: tuple[str, ...] = ()
     fmu_dir: str | None = None
-    signal: str = FORCE_SIGNAL
+    signal: str = DEFAULT_UPSET[0]
     keep_csv: str = "none"
     csv_dir: str | None = None
     threshold: float = math.inf

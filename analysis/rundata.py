@@ -19,15 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-FORCE_KITE = "tether_winch.force_kite"
-"""Derived column: magnitude of the tether force on the aircraft, |force_kite_O| (N)."""
-
 KEPT_SIGNALS: tuple[str, ...] = (
     # step B: the predictor's on-board signals (analysis/segmentation.py DEFAULT_SIGNALS)
     "wind.wind_O_x", "wind.wind_O_y", "wind.wind_O_z", "wind.wind_direction",
     "aircraft.a_z_tau", "aircraft.alpha", "controller.path_error",
-    # both tether-end forces, the set point and the pumping cycle
-    "tether_winch.force_ground", FORCE_KITE, "controller.tether_force_set",
+    # F_t at the aircraft and the ground tension, the set point and the pumping cycle
+    "tether_winch.force_kite", "tether_winch.force_ground", "controller.tether_force_set",
     "controller.flight_mode", "controller.cycle_count",
     "tether_winch.reel_speed", "tether_winch.mechanical_power",
     # step C: the predictor's flag, when a monitor flies
@@ -37,15 +34,12 @@ KEPT_SIGNALS: tuple[str, ...] = (
 
 DIGITS = 9  # significant digits: far below the models' accuracy, a third smaller than 17
 
-_DERIVED = {FORCE_KITE: tuple(f"tether_winch.force_kite_O_{k}" for k in "xyz")}
-
-
 def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | None
            ) -> tuple[list[str], np.ndarray]:
     """The kept columns of a run's logged ``data`` (rows x ``columns``).
 
     ``signals`` None keeps :data:`KEPT_SIGNALS` that the run has; a declared
-    list must be found in full (a name may also be a derived column), and
+    list must be found in full, and
     ``["all"]`` keeps every logged column.
     """
     index = {c: i for i, c in enumerate(columns)}
@@ -56,8 +50,6 @@ def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | No
     for name in wanted:
         if name in index:
             parts.append(data[:, index[name]])
-        elif name in _DERIVED and all(c in index for c in _DERIVED[name]):
-            parts.append(np.sqrt(sum(data[:, index[c]] ** 2 for c in _DERIVED[name])))
         elif signals is None:
             continue
         else:

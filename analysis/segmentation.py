@@ -58,7 +58,7 @@ def wind_w(name: str, axis: int, prefix: str = "wind.") -> Signal:
 DEFAULT_SIGNALS: tuple[Signal, ...] = (
     wind_w("v_w_x", 0), wind_w("v_w_y", 1), wind_w("v_w_z", 2),
     column("a_z_tau", "aircraft.a_z_tau"),
-    column("F_t", "tether_winch.force_ground"),
+    column("F_t", "tether_winch.force_kite"),
     column("alpha", "aircraft.alpha"),
     column("e_p", "controller.path_error"),
 )
@@ -72,7 +72,7 @@ class Segmentation:
     window: float = 5.0
     reaction_shift: float = REACTION_SHIFT
     window_shift: float = 0.2
-    upset_column: str = "tether_winch.force_ground"
+    upset_column: str = "tether_winch.force_kite"
     upset_limit: float = RUPTURE_FORCE
 
 

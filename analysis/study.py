@@ -35,8 +35,6 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
-
 from . import ccdf
 from .runner import (
     CSV_DIR,
@@ -179,21 +177,21 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
 
     ``path`` may also name a built-in scenario (``default``, ...).
 
-    A scenario gives g = max ground tether force (failure at 2000 N unless
-    ``threshold``), d = 3 * samples_needed(stop_time), evaluated by ``workers``
-    local sandboxes (default: all cores) or the Dask scheduler at ``scheduler``,
-    each run limited to ``timeout`` seconds of wall time. An analytic file holds
-    ``problem`` and its parameters (e.g. ``dimension``, ``beta``) plus optional
-    :data:`SETTINGS_KEYS` and ``delay_s``; it is evaluated in-process unless
-    workers or a scheduler are given. ``keep_csv`` (scenarios: none, failures or
-    all) chooses which runs keep their ``signals`` in ``out/csv`` (step B trains
-    on them; the record names the file); ``execution`` says how the built-in components
-    run (in process by default; FMUs give the same results). Returns the summary written to
+    A scenario gives g = max of its ``upset`` signal (default the tether force at the
+    aircraft; failure above its limit, 2000 N by default, unless ``threshold``), d = 3 *
+    samples_needed(stop_time), evaluated by ``workers`` local sandboxes (default: all cores)
+    or the Dask scheduler at ``scheduler``, each run limited to ``timeout`` seconds of wall
+    time. An analytic file holds ``problem`` and its parameters (e.g. ``dimension``,
+    ``beta``) plus optional :data:`SETTINGS_KEYS` and ``delay_s``; it is evaluated in-
+    process unless workers or a scheduler are given. ``keep_csv`` (scenarios: none, failures
+    or all) chooses which runs keep their ``signals`` in ``out/csv`` (step B trains on them;
+    the record names the file); ``execution`` says how the built-in components run (in
+    process by default; FMUs give the same results). Returns the summary written to
     ``out/summary.json``.
     """
     import yaml
 
-    from kiteguard.orchestrator.scenario import builtin_scenarios, resolve_scenario
+    from kiteguard.orchestrator.scenario import builtin_scenarios, load_scenario, resolve_scenario
 
     from .executors import KEEP_CSV, AnalyticModel, AWEModel
     from .limit_states import make_problem
@@ -218,9 +216,11 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
     else:
         if keep_csv not in KEEP_CSV:
             raise StudyError(f"keep_csv must be one of {', '.join(KEEP_CSV)}, got {keep_csv!r}")
-        g_star = RUPTURE_FORCE if threshold is None else threshold
+        signal, limit = load_scenario(path, list(overrides or ())).upset
+        g_star = limit if threshold is None else threshold
         model = AWEModel(str(path), tuple(overrides or ()),
-                         str(fmu_dir) if fmu_dir is not None else None, keep_csv=keep_csv,
+                         str(fmu_dir) if fmu_dir is not None else None, signal=signal,
+                         keep_csv=keep_csv,
                          csv_dir=str((Path(out) / CSV_DIR).resolve()), threshold=g_star,
                          signals=tuple(signals) if signals else None, execution=execution)
         model.check()

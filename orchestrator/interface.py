@@ -258,15 +258,18 @@ def _file_problems(scenario: Scenario, role: str, name: str, value: Any) -> list
 
 
 def check_logging(scenario: Scenario) -> list[Problem]:
-    """Every logged signal (and the stop signal) must be an output of a present role or noise."""
+    """Every logged signal (and the stop and upset signals) must be an output of a present role
+    or noise."""
     problems = []
-    if scenario.stop_when is not None:
-        signal = scenario.stop_when[0]
+    named = [("stop_when.signal", scenario.stop_when[0])] if scenario.stop_when else []
+    if "upset" in scenario.raw:  # the default upset is checked by the study that uses it
+        named.append(("upset.signal", scenario.upset[0]))
+    for key, signal in named:
         role, var = signal.split(".", 1)
         if not (role in scenario.components and (_role_var(role, var) or {}).get("causality")
                 == "output"):
             problems.append(Problem(scenario.file, f"'{signal}' is not an output of a component "
-                                    "of this scenario", key="stop_when.signal", component=role,
+                                    "of this scenario", key=key, component=role,
                                     variable=var))
     for signal in scenario.log_signals or []:
         role, var = signal.split(".", 1)

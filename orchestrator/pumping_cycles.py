@@ -4,12 +4,16 @@ The :class:`PumpingCycleMetrics` observer adds :func:`cycle_summary` to a run's 
 (also to a failed run's, from the rows logged up to the failure). Signals are found by
 variable name, whatever the component is called: the column ``"<component>.<variable>"``
 whose variable part is ``flight_mode``, ``cycle_count``, ``tether_force_set``,
-``path_error`` (controller), ``force_ground``, ``reel_speed`` (tether_winch),
+``path_error`` (controller), ``force_kite``, ``force_ground``, ``reel_speed`` (tether_winch),
 ``position_O_z``, ``airspeed``, ``alpha`` (aircraft). A field whose signals were not
 logged is left out; nothing raises.
 
 Definitions (``t_i`` the logged times, all quantities SI):
 
+- The tether force F_t is the paper's: the force at the aircraft, ``force_kite`` (its
+  magnitude). A tether component that does not log it falls back on ``force_ground``.
+  The ground tension, which the winch controller tracks, gives the power and the
+  traction force error; its peaks are reported beside F_t's (``max_ground_force_N``).
 - Mechanical power ``P = force_ground * reel_speed`` (W, positive while reeling out
   under load), integrated with the trapezoid rule over the logged rows, so energies are
   as fine as the logging interval.
@@ -23,7 +27,7 @@ Definitions (``t_i`` the logged times, all quantities SI):
   integral over their whole span. A cycle still under way at the end is not listed.
 - Per cycle, ``energy_J``, ``max_tether_force_N`` and ``min_altitude_m`` use the closed
   span; so do the threshold predictor's figures: ``peak_force_ratio`` is the largest
-  ``force_ground / max(tether_force_set, F_ref)`` with F_ref the largest set point of the
+  ``F_t / max(tether_force_set, F_ref)`` with F_ref the largest set point of the
   run (the traction set point, as the monitor's ``force_reference``), so the paper's rule
   F_t > F_t,set (1 + q) fires in the cycle iff it exceeds 1 + q; ``warning_force_ratio``
   is the same maximum over the rows up to :data:`REACTION_SHIFT` before the cycle's first
@@ -76,11 +80,12 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
     def get(variable: str) -> np.ndarray | None:
         return signals[variable][1] if variable in signals else None
 
-    force, reel, force_set = get("force_ground"), get("reel_speed"), get("tether_force_set")
+    ground, reel, force_set = get("force_ground"), get("reel_speed"), get("tether_force_set")
+    force = get("force_kite") if "force_kite" in signals else ground
     mode, count, path_error = get("flight_mode"), get("cycle_count"), get("path_error")
     z = get("position_O_z")
     altitude = None if z is None else -z
-    power = None if force is None or reel is None else force * reel
+    power = None if ground is None or reel is None else ground * reel
     out: dict[str, Any] = {}
 
     if count is not None:
@@ -90,8 +95,8 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
             ratio = None
             if force is not None and force_set is not None and _max(force_set) is not None:
                 ratio = force / np.maximum(force_set, _max(force_set))
-            cycles = [_cycle(t, a, b, mode, power, force, force_set, ratio, path_error,
-                             altitude) for a, b in _cycle_bounds(count, mode)]
+            cycles = [_cycle(t, a, b, mode, power, force, ground, force_set, ratio,
+                             path_error, altitude) for a, b in _cycle_bounds(count, mode)]
             out["cycles"] = cycles
             if power is not None:
                 duration = sum(c["duration_s"] for c in cycles)
@@ -108,6 +113,8 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
         out["upset"] = bool(above.size)
         out["first_upset_time_s"] = float(t[above[0]]) if above.size else None
         out["max_tether_force_N"] = _max(force)
+    if ground is not None:
+        out["max_ground_force_N"] = _max(ground)
     for key, values, reduce in (("min_airspeed_m_s", get("airspeed"), _min),
                                 ("alpha_min_rad", get("alpha"), _min),
                                 ("alpha_max_rad", get("alpha"), _max),
@@ -129,8 +136,9 @@ def _cycle_bounds(count: np.ndarray, mode: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _cycle(t: np.ndarray, a: int, b: int, mode: np.ndarray, power: np.ndarray | None,
-           force: np.ndarray | None, force_set: np.ndarray | None, ratio: np.ndarray | None,
-           path_error: np.ndarray | None, altitude: np.ndarray | None) -> dict[str, Any]:
+           force: np.ndarray | None, ground: np.ndarray | None, force_set: np.ndarray | None,
+           ratio: np.ndarray | None, path_error: np.ndarray | None,
+           altitude: np.ndarray | None) -> dict[str, Any]:
     """The fields of the cycle from row ``a`` to boundary row ``b``."""
     span = slice(a, b + 1)
     duration = float(t[b] - t[a])
@@ -150,10 +158,12 @@ def _cycle(t: np.ndarray, a: int, b: int, mode: np.ndarray, power: np.ndarray | 
         cycle["mean_power_W"] = (_num(energy / duration) if energy is not None and duration > 0
                                  else None)
     traction = held == TRACTION
+    if ground is not None:
+        cycle["max_ground_force_N"] = _max(ground[span])
+        if force_set is not None:
+            cycle["rms_force_error_traction_N"] = _rms((ground - force_set)[a:b][traction])
     if force is not None:
         cycle["max_tether_force_N"] = _max(force[span])
-        if force_set is not None:
-            cycle["rms_force_error_traction_N"] = _rms((force - force_set)[a:b][traction])
         if ratio is not None:
             cycle["peak_force_ratio"] = _max(ratio[span])
             above = np.flatnonzero(force[span] > RUPTURE_FORCE)

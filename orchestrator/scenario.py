@@ -16,6 +16,8 @@ from typing import Any
 
 import jsonschema
 
+from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
+
 from . import strict_yaml
 from .errors import Problem, ScenarioError
 from .registry import roles
@@ -26,6 +28,8 @@ MAX_STEPS = 1e9  # base steps of one run
 NOISE_RATE = 10.0  # Hz, rate of the standard-normal noise samples (paper)
 NOISE_CHANNELS = ("eta_u", "eta_v", "eta_w")
 BUILTIN_PREFIX = "builtin:"
+DEFAULT_UPSET = ("tether_winch.force_kite", RUPTURE_FORCE)
+"""Tether rupture: the tether force at the aircraft (the paper's F_t) above its rating."""
 
 
 @lru_cache(maxsize=1)
@@ -104,6 +108,7 @@ class Scenario:
     execution: str = "fmu"  # how built-in components run: "fmu" or "in_process"
     overrides: list[Override] = field(default_factory=list)
     stop_when: tuple[str, float] | None = None  # (signal, value): end once it is above
+    upset: tuple[str, float] = DEFAULT_UPSET  # (signal, limit) a study counts an upset above
 
     @property
     def base_dir(self) -> Path:
@@ -293,4 +298,6 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
         execution=data.get("execution", "fmu"), overrides=overrides,
         stop_when=(data["stop_when"]["signal"], float(data["stop_when"]["above"]))
         if "stop_when" in data else None,
+        upset=(data["upset"]["signal"], float(data["upset"]["above"]))
+        if "upset" in data else DEFAULT_UPSET,
     )

@@ -129,6 +129,50 @@ def test_upset_is_the_first_sample_above_the_rupture_force() -> None:
     assert s["upset"] is False and s["first_upset_time_s"] is None
 
 
+def test_rupture_is_decided_by_the_force_at_the_aircraft_not_at_the_ground() -> None:
+    """F_t is the force at the kite end (paper); the ground tension is only reported beside it.
+
+    The two cycles hold 1000 N at the ground; the kite end carries the tether's weight on top
+    and, in cycle 2 at t = 30 s, a peak above 2 kN that the ground never sees.
+    """
+    t, columns = two_cycles()
+    kite = np.full(t.size, 1050.0)
+    kite[300] = 2050.0
+    columns["tether_winch.force_kite"] = kite
+    s = cycle_summary(t, columns)
+    assert s["upset"] is True and s["first_upset_time_s"] == pytest.approx(30.0)
+    assert s["max_tether_force_N"] == 2050.0 and s["max_ground_force_N"] == 1000.0
+    first, second = s["cycles"]
+    assert first["max_tether_force_N"] == 1050.0 and second["max_tether_force_N"] == 2050.0
+    assert second["max_ground_force_N"] == 1000.0
+    assert second["peak_force_ratio"] == pytest.approx(2050.0 / 1030.0)
+    # the winch's tracking error and the power stay on the ground tension
+    assert second["rms_force_error_traction_N"] == pytest.approx(30.0)
+    assert second["energy_J"] == pytest.approx(1000.0 * 2.0 * second["duration_s"])
+    kite[300] = 1900.0
+    columns["tether_winch.force_ground"][300] = 2100.0  # a ground peak alone is no rupture
+    assert cycle_summary(t, columns)["upset"] is False
+
+
+def test_a_study_sample_is_one_pumping_cycle_and_g_is_its_kite_end_peak() -> None:
+    """``paper``: the run ends at the end of its first retraction; g = max F_t over it."""
+    from kiteguard.analysis.executors import AWEModel
+    from kiteguard.analysis.subset import Sample
+
+    scenario = load_scenario("paper")
+    assert scenario.upset == ("tether_winch.force_kite", RUPTURE_FORCE)
+    result = System(scenario, execution="in_process").run(seed=3)
+    s = result.summary
+    assert s["end_reason"] == "stop_when" and s["cycles_completed"] == 1
+    (cycle,) = s["cycles"]
+    assert cycle["end_time_s"] == pytest.approx(result.time[-1])  # the run ends with its cycle
+    count = result.signal("controller.cycle_count")
+    assert count[-1] == 1 and np.all(count[:-1] == 0)
+    outcome = AWEModel("paper").build()(Sample(seed=3))
+    assert outcome.g == result.signal("tether_winch.force_kite").max() == s["max_tether_force_N"]
+    assert outcome.g > result.signal("tether_winch.force_ground").max()  # weight on top
+
+
 def test_fields_whose_signals_are_missing_are_left_out() -> None:
     t, columns = two_cycles()
     plant_free = {k: v for k, v in columns.items() if k.startswith(("controller.", "noise."))
@@ -195,7 +239,9 @@ def test_nominal_run_summary_has_the_cycle_fields(tmp_path: Path, fmu_dir: Path)
     # 3 s into the transition: no cycle completed yet.
     assert s["cycles_completed"] == 0 and s["cycles"] == [] and s["mean_cycle_power_W"] is None
     assert s["crashed"] is False and s["upset"] is False
-    assert s["max_tether_force_N"] == result.signal("tether_winch.force_ground").max()
+    # F_t is the force at the aircraft (the paper's); the ground tension is reported beside
+    assert s["max_tether_force_N"] == result.signal("tether_winch.force_kite").max()
+    assert s["max_ground_force_N"] == result.signal("tether_winch.force_ground").max()
     assert s["min_altitude_m"] == -result.signal("aircraft.position_O_z").max()
     assert 200 < s["min_altitude_m"] < 300 and 15 < s["min_airspeed_m_s"] < 40
     assert s["alpha_min_rad"] == result.signal("aircraft.alpha").min() < s["alpha_max_rad"]

@@ -11,11 +11,11 @@ from kiteguard.fmus.monitor.model import Monitor
 def test_threshold_refers_to_the_larger_of_set_point_and_reference() -> None:
     monitor = Monitor()
     monitor.margin, monitor.force_reference = 0.1, 1600.0
-    monitor.tether_force_set, monitor.tether_force_ground = 10.0, 1700.0  # avoidance set point
+    monitor.tether_force_set, monitor.tether_force_kite = 10.0, 1700.0  # avoidance set point
     monitor.initialize()
     assert monitor.upset_score == pytest.approx(1700.0 / 1760.0 - 1.0)
     assert not monitor.upset_flag
-    monitor.tether_force_ground = 1800.0
+    monitor.tether_force_kite = 1800.0
     monitor.step(0.0, 0.01)
     assert monitor.upset_score == pytest.approx(1800.0 / 1760.0 - 1.0) and monitor.upset_flag
 
@@ -23,7 +23,7 @@ def test_threshold_refers_to_the_larger_of_set_point_and_reference() -> None:
 def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
     inputs = {monitor_model.IN_WIND: ("wind_O_x", "wind_O_y", "wind_O_z"),
               monitor_model.IN_DIRECTION: ("wind_direction",),
-              monitor_model.IN_FORCE: ("tether_force_ground",),
+              monitor_model.IN_FORCE: ("tether_force_kite",),
               monitor_model.IN_FORCE_SET: ("tether_force_set",)}
     outputs = {monitor_model.OUT_FLAG: ("upset_flag",), monitor_model.OUT_SCORE: ("upset_score",)}
     for layout, names in ((inputs, Monitor.INPUTS), (outputs, Monitor.OUTPUTS)):

@@ -188,8 +188,9 @@ def test_kept_data_is_compact_and_step_b_reads_it(tmp_path: Path, fmu_dir: Path,
     for r in records:
         cols = read_csv(out / r["csv"])
         assert list(cols) == ["time", *(s for s in rundata.KEPT_SIGNALS)]
-        assert cols["tether_winch.force_ground"].max() == pytest.approx(r["g"], rel=1e-8)
-        assert np.all(cols["tether_winch.force_kite"] > 0)
+        # g is the maximum of the tether force at the aircraft (the default upset)
+        assert cols["tether_winch.force_kite"].max() == pytest.approx(r["g"], rel=1e-8)
+        assert cols["tether_winch.force_ground"].max() > 0  # the ground tension beside it
     sizes = [(out / r["csv"]).stat().st_size for r in records]
     assert max(sizes) < 10_000  # 6 s of 15 signals at 10 Hz
     with gzip.open(out / records[0]["csv"], "rt") as f:

@@ -23,7 +23,7 @@ def make_run(duration: float, upset_at: float | None, xi: float = 0.3) -> dict[s
         "time": k * DT,
         "wind.wind_O_x": 3.0 + 0 * k, "wind.wind_O_y": 4.0 + 0 * k, "wind.wind_O_z": 0.5 + 0 * k,
         "wind.wind_direction": np.full(n, xi),
-        "aircraft.a_z_tau": k, "tether_winch.force_ground": force, "aircraft.alpha": -k,
+        "aircraft.a_z_tau": k, "tether_winch.force_kite": force, "aircraft.alpha": -k,
         "controller.path_error": 2 * k,
     }
 
@@ -63,7 +63,7 @@ def test_parameters_change_the_cut() -> None:
 
 def test_limit_is_strict_and_configurable() -> None:
     run = make_run(10.0, None)
-    run["tether_winch.force_ground"][60] = 2000.0
+    run["tether_winch.force_kite"][60] = 2000.0
     _, labels, _ = sg.segment_run(run)
     assert (labels == 1).all()
     _, labels, ends = sg.segment_run(run, sg.Segmentation(upset_limit=1999.0))
@@ -99,7 +99,7 @@ def test_wind_rotation_keeps_speed() -> None:
 
 
 def test_custom_signals() -> None:
-    signals = (sg.column("force", "tether_winch.force_ground"),)
+    signals = (sg.column("force", "tether_winch.force_kite"),)
     windows, _, _ = sg.segment_run(make_run(6.0, None), signals=signals)
     assert list(windows) == ["force"]
 

@@ -29,7 +29,7 @@ DEFAULT = builtin_scenarios()["default"]
 MONITOR_CODE = """
     fmi2Real threshold = (1.0 + margin_rel) * F_set_kN;
     if (!(margin_rel > -1.0)) FAIL("margin_rel must be > -1, got %g", margin_rel);
-    score = F_ground_kN / fmax(threshold, 1e-12) - 1.0;
+    score = F_kite_kN / fmax(threshold, 1e-12) - 1.0;
     is_upset = score > 0.0;
 """
 MONITOR = CFmu(
@@ -40,7 +40,7 @@ MONITOR = CFmu(
         Var("vw_down", "input", unit="m/s", description="wind, down"),
         Var("wind_heading", "input", unit="rad", description="mean wind heading"),
         Var("acc_radial", "input", unit="m/s2", description="radial acceleration"),
-        Var("F_ground_kN", "input", unit="kN", description="ground tether tension"),
+        Var("F_kite_kN", "input", unit="kN", description="tether force at the aircraft"),
         Var("aoa", "input", unit="rad", description="angle of attack"),
         Var("e_path", "input", unit="m", description="path error"),
         Var("F_set_kN", "input", unit="kN", description="tether force set point"),
@@ -57,7 +57,7 @@ KN = {"scale": 0.001}
 MAPPING = {
     "wind_O_x": "vw_north", "wind_O_y": "vw_east", "wind_O_z": "vw_down",
     "wind_direction": "wind_heading", "a_z_tau": "acc_radial",
-    "tether_force_ground": {"name": "F_ground_kN", **KN}, "alpha": "aoa",
+    "tether_force_kite": {"name": "F_kite_kN", **KN}, "alpha": "aoa",
     "path_error": "e_path", "tether_force_set": {"name": "F_set_kN", **KN},
     "upset_flag": "is_upset", "upset_score": "score",
 }
@@ -125,7 +125,7 @@ def test_third_party_monitor_matches_builtin(monitor_fmu: Path, fmu_dir: Path,
     ({**MAPPING, "tether_force_set": {"name": "F_setpoint_kN", **KN}}, "tether_force_set",
      "has no input 'F_setpoint_kN'"),
     ({k: v for k, v in MAPPING.items() if k != "a_z_tau"}, "a_z_tau", "has no input 'a_z_tau'"),
-    ({**MAPPING, "tether_force_ground": "F_ground_kN"}, "tether_force_ground", "unit is 'kN'"),
+    ({**MAPPING, "tether_force_kite": "F_kite_kN"}, "tether_force_kite", "unit is 'kN'"),
     ({**MAPPING, "upset_score": "is_upset"}, "upset_score", "type is 'Boolean'"),
 ])
 def test_bad_mapping_names_component_and_variable(monitor_fmu: Path, fmu_dir: Path,

@@ -104,7 +104,7 @@ def synthetic_run(seed: int, upset_at: float | None, duration: float = 10.0
         "time": t,
         "wind.wind_O_x": 7.0 + rng.normal(size=n), "wind.wind_O_y": 2.0 + rng.normal(size=n),
         "wind.wind_O_z": 0.3 * rng.normal(size=n), "wind.wind_direction": 0.2 + 0.01 * t,
-        "aircraft.a_z_tau": rng.normal(size=n), "tether_winch.force_ground": force,
+        "aircraft.a_z_tau": rng.normal(size=n), "tether_winch.force_kite": force,
         "aircraft.alpha": 0.1 + 0.01 * rng.normal(size=n),
         "controller.path_error": rng.normal(size=n),
     }
@@ -146,7 +146,7 @@ def run_monitor(model_path: Path, cols: dict[str, np.ndarray], h: float) -> dict
     """
     inputs = {"wind_O_x": "wind.wind_O_x", "wind_O_y": "wind.wind_O_y",
               "wind_O_z": "wind.wind_O_z", "wind_direction": "wind.wind_direction",
-              "a_z_tau": "aircraft.a_z_tau", "tether_force_ground": "tether_winch.force_ground",
+              "a_z_tau": "aircraft.a_z_tau", "tether_force_kite": "tether_winch.force_kite",
               "alpha": "aircraft.alpha", "path_error": "controller.path_error"}
     monitor = Monitor()
     monitor.model_path = str(model_path)
@@ -198,7 +198,7 @@ def test_monitor_rejects_a_step_that_skips_samples(study: tuple[tr.TrainResult, 
 
 def test_threshold_predictor_is_the_default() -> None:
     monitor = Monitor()
-    monitor.tether_force_set, monitor.tether_force_ground = 1000.0, 1150.0
+    monitor.tether_force_set, monitor.tether_force_kite = 1000.0, 1150.0
     monitor.initialize()
     assert monitor.upset_score == pytest.approx(1150.0 / 1100.0 - 1.0) and monitor.upset_flag
 

@@ -1,7 +1,7 @@
 """Upset predictor of the ``monitor`` role: threshold rule or trained SVM (paper step B).
 
 ``model_path`` empty (default): the paper's threshold predictor. The score is
-the ground tension relative to the raised set point minus one,
+the tether force at the aircraft F_t relative to the raised set point minus one,
 F_t / (F_ref (1 + q)) - 1 with F_ref = max(F_set, ``force_reference``); the
 flag is set while the score is positive. With ``force_reference`` at the
 traction set point this is the paper's F_t > F_t,set + q in every phase (the

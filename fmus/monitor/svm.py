@@ -43,7 +43,7 @@ ARRAYS = ("mean", "scale", "components", "normalization", "coef")
 WIND_SIGNALS = ("v_w_x", "v_w_y", "v_w_z")
 """Signals computed from the O-frame wind and the wind direction (frame W)."""
 
-INPUT_SIGNALS = {"a_z_tau": "a_z_tau", "F_t": "tether_force_ground", "alpha": "alpha",
+INPUT_SIGNALS = {"a_z_tau": "a_z_tau", "F_t": "tether_force_kite", "alpha": "alpha",
                  "e_p": "path_error"}
 """Signals that are one monitor input as it is: signal name -> monitor input name."""
 

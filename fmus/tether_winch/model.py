@@ -82,8 +82,8 @@ STABILITY_MARGIN = 0.5  # sub-step as a fraction of the stability limit
 P, V, F, G, W = range(5)
 # Positions in the role arrays (contract order, tests/test_tether_winch.py checks them).
 IN_KITE, IN_TORQUE, IN_SHEAR = 0, 6, 7  # kite position and velocity (6); shear profile (4)
-OUT_FORCE_KITE, OUT_FORCE_GROUND, OUT_LENGTH, OUT_REEL_SPEED = 0, 3, 4, 5
-OUT_ACCELERATION, OUT_POWER = 6, 7
+OUT_FORCE_KITE, OUT_FORCE_KITE_NORM, OUT_FORCE_GROUND, OUT_LENGTH = 0, 3, 4, 5
+OUT_REEL_SPEED, OUT_ACCELERATION, OUT_POWER = 6, 7, 8
 
 
 @njit(cache=True)
@@ -250,6 +250,9 @@ def _publish(outputs: np.ndarray, tether: np.ndarray, force_ground: float,
     for a in range(3):
         outputs[OUT_FORCE_KITE + a] = tether[G, n - 1, a] - tether[F, n - 1, a]
     outputs[OUT_FORCE_KITE + 2] += top_weight
+    outputs[OUT_FORCE_KITE_NORM] = math.sqrt(outputs[OUT_FORCE_KITE] ** 2
+                                             + outputs[OUT_FORCE_KITE + 1] ** 2
+                                             + outputs[OUT_FORCE_KITE + 2] ** 2)
     outputs[OUT_FORCE_GROUND] = force_ground
     outputs[OUT_POWER] = force_ground * outputs[OUT_REEL_SPEED]
 
