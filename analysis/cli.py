@@ -182,6 +182,19 @@ def _parser() -> argparse.ArgumentParser:
                         "about 24 B per balanced vector and component)")
     p.add_argument("--jobs", type=int, default=2,
                    help="threads for the feature selection (default 2)")
+    p.add_argument("--window", type=float, default=None, help="window length in s (default 5)")
+    p.add_argument("--window-shift", type=float, default=None,
+                   help="shift Delta T_s between windows in s (default 0.2; the paper's 7.1e5 "
+                        "windows of 3e4 cycles are about one per 6 s)")
+    p.add_argument("--reaction-shift", type=float, default=None,
+                   help="Delta T_r in s: the upset window ends this long before the upset "
+                        "(default 0.2)")
+    p.add_argument("--upset-signal", default=None,
+                   help="column whose maximum defines the upset (default: the study's own, "
+                        "from its summary.json / campaign.json, else tether_winch.force_kite)")
+    p.add_argument("--upset-limit", type=float, default=None,
+                   help="upset when the signal exceeds this (default: the study's threshold, "
+                        "else 2000 N)")
 
     for add in (add_ss, add_mc):
         p = add(sub)
@@ -242,7 +255,9 @@ def _report(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from .train import main_train
 
-    return main_train(args.study_dir, args.out, args.components, args.jobs)
+    return main_train(args.study_dir, args.out, args.components, args.jobs, args.window,
+                      args.window_shift, args.reaction_shift, args.upset_signal,
+                      args.upset_limit)
 
 
 def _ss(args: argparse.Namespace) -> int:

@@ -15,6 +15,7 @@ e - n + 1 .. e, n = window / dt.
 from __future__ import annotations
 
 import gzip
+import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,6 +75,27 @@ class Segmentation:
     window_shift: float = 0.2
     upset_column: str = "tether_winch.force_kite"
     upset_limit: float = RUPTURE_FORCE
+
+
+def study_upset(folder: str | Path) -> tuple[str, float] | None:
+    """(signal, limit) of the upset a study in ``folder`` counted, None if it is no study.
+
+    A subset simulation (``summary.json``) names its signal in ``problem.signal`` and its
+    limit as ``threshold``; a Monte Carlo campaign (``campaign.json``) as ``signal`` and
+    ``threshold``. Step B labels a study's runs by the same rule its estimate used.
+    """
+    folder = Path(folder)
+    for name, signal_of in (("summary.json", lambda d: (d.get("problem") or {}).get("signal")),
+                            ("campaign.json", lambda d: d.get("signal"))):
+        if (folder / name).is_file():
+            data = json.loads((folder / name).read_text())
+            signal, limit = signal_of(data), data.get("threshold")
+            if signal is None or limit is None:
+                raise ValueError(f"{folder / name}: the study names no upset signal and limit "
+                                 "(made before kiteguard recorded them); give them with "
+                                 "--upset-signal and --upset-limit")
+            return str(signal), float(limit)
+    return None
 
 
 @dataclass

@@ -55,7 +55,7 @@ from sklearn.metrics import confusion_matrix, matthews_corrcoef
 from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extract
 from kiteguard.fmus.monitor.svm import SvmModel, load_model, save_model
 
-from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs
+from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs, study_upset
 from .selection import Selection, cv_splits, forward_select, rbf_pipeline
 from .surrogate import best_threshold
 from .train_report import LABELS, write_report
@@ -273,10 +273,14 @@ def train_study(runs: Sequence[str | Path], out_dir: str | Path,
     """Segment result CSVs (files or folders of them) and :func:`train` on the windows.
 
     CV folds are grouped by run, so overlapping windows of one run never
-    straddle train and test. ``seg`` None: the paper's segmentation.
-    ``kwargs`` go to :func:`train`.
+    straddle train and test. ``seg`` None: the paper's segmentation, labelled by the
+    upset of the study the first folder holds (:func:`~.segmentation.study_upset`), else
+    by 2 kN of the tether force at the aircraft. ``kwargs`` go to :func:`train`.
     """
-    seg = Segmentation() if seg is None else seg
+    if seg is None:
+        upset = next((u for u in map(study_upset, runs) if u is not None), None)
+        seg = Segmentation() if upset is None else Segmentation(upset_column=upset[0],
+                                                                upset_limit=upset[1])
     paths = result_csvs(runs)
     t0 = time.perf_counter()
     segments = segment_runs(paths, seg, signals)
@@ -288,13 +292,29 @@ def train_study(runs: Sequence[str | Path], out_dir: str | Path,
 
 
 def main_train(study_dir: str | Path, out_dir: str | Path, n_components: int = 1000,
-               n_jobs: int | None = None) -> int:
+               n_jobs: int | None = None, window: float | None = None,
+               window_shift: float | None = None, reaction_shift: float | None = None,
+               upset_signal: str | None = None, upset_limit: float | None = None) -> int:
     """``kiteguard train STUDY_DIR --out MODEL_DIR``: train on every CSV under STUDY_DIR.
 
-    Prints the selected features with their CV MCC, the hold-out confusion
-    matrix and MCC, and the files written; returns the exit code 0.
+    The runs are labelled by the upset the study counted (its signal and limit, from its
+    ``summary.json`` or ``campaign.json``) unless ``upset_signal`` / ``upset_limit`` say
+    otherwise; the window, its shift Delta T_s and the reaction shift Delta T_r default to
+    :class:`~.segmentation.Segmentation`'s. Prints the selected features with their CV MCC,
+    the hold-out confusion matrix and MCC, and the files written; returns the exit code 0.
     """
-    result = train_study([study_dir], out_dir, n_components=n_components, n_jobs=n_jobs)
+    base = Segmentation()
+    signal, limit = study_upset(study_dir) or (base.upset_column, base.upset_limit)
+    seg = Segmentation(window=base.window if window is None else window,
+                       reaction_shift=(base.reaction_shift if reaction_shift is None
+                                       else reaction_shift),
+                       window_shift=base.window_shift if window_shift is None else window_shift,
+                       upset_column=signal if upset_signal is None else upset_signal,
+                       upset_limit=limit if upset_limit is None else upset_limit)
+    print(f"labels: upset where {seg.upset_column} > {seg.upset_limit:g}; windows of "
+          f"{seg.window:g} s every {seg.window_shift:g} s, reaction shift "
+          f"{seg.reaction_shift:g} s")
+    result = train_study([study_dir], out_dir, seg, n_components=n_components, n_jobs=n_jobs)
     training = result.model.header["training"]
     counts = training["n_windows"]
     print(f"windows: {counts['upset']} upset, {counts['nominal']} nominal "

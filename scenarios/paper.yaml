@@ -12,12 +12,14 @@
 # undetermined: the tether stops short of its 800 m and no cycle ends).
 #
 # One run is one pumping cycle: it ends at the end of the retraction (cycle_count 1), at
-# 400 s at the latest.
+# 400 s at the latest. A study counts a rupture when F_t, the tether force at the aircraft,
+# exceeds 2 kN in it (`--set upset.above=F` rates the tether differently).
 name: paper
 description: one pumping cycle of the AP2 with the paper's controller profile
 stop_time: 400.0
 step_size: 0.01
 stop_when: {signal: controller.cycle_count, above: 0.5}
+upset: {signal: tether_winch.force_kite, above: 2000.0}  # tether rupture: F_t at the aircraft
 noise:
   seed: 1
 components:

@@ -7,6 +7,7 @@ description: one pumping cycle of the AP2 with the project's controller profile
 stop_time: 400.0
 step_size: 0.01
 stop_when: {signal: controller.cycle_count, above: 0.5}
+upset: {signal: tether_winch.force_kite, above: 2000.0}  # tether rupture: F_t at the aircraft
 noise:
   seed: 1
 components:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -221,3 +222,51 @@ def test_cli_names_the_components_option_when_memory_is_short(
     _, runs = study
     assert main(["train", str(runs), "--out", str(tmp_path / "m"), "--components", "50"]) == 2
     assert "--components, at most" in capsys.readouterr().err
+
+
+def test_cli_labels_by_the_study_s_own_upset_and_takes_the_window_shift(
+        study: tuple[tr.TrainResult, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A study at 2.4 kN trains on 2.4 kN labels: the limit flows from its summary.json."""
+    import shutil
+
+    from kiteguard.analysis.cli import main
+
+    _, runs = study
+    runs_at = tmp_path / "study"
+    shutil.copytree(runs, runs_at)
+    (runs_at / "summary.json").write_text(json.dumps(
+        {"threshold": 2400.0, "problem": {"signal": "tether_winch.force_kite"}}))
+    seen = []
+
+    def segment_and_keep(*args: Any) -> sg.Segments:
+        seen.append(args[1])
+        segments = sg.segment_runs(*args)
+        seen.append(segments)
+        return segments
+
+    monkeypatch.setattr(tr, "segment_runs", segment_and_keep)
+    monkeypatch.setattr(tr, "available_memory", lambda: 1e4)  # stop after the segmentation
+    assert main(["train", str(runs_at), "--out", str(tmp_path / "m"), "--window-shift", "2.0",
+                 "--components", "50"]) == 2
+    seg, segments = seen
+    assert (seg.upset_column, seg.upset_limit, seg.window_shift) == (
+        "tether_winch.force_kite", 2400.0, 2.0)
+    assert "upset where tether_winch.force_kite > 2400" in capsys.readouterr().out
+    # F_t ramps by 1000 N in 1.5 s from 1500 N at 6.5 s (+-20 N noise): above 2.4 kN from
+    # about 7.85 s (2 kN: 7.25 s), so the upset windows end 0.2 s before, at 7.6-7.7 s
+    upset_ends = segments.end_time[segments.labels == -1]
+    assert len(upset_ends) == 12 and np.all((upset_ends > 7.55) & (upset_ends < 7.75))
+    seen.clear()
+    assert main(["train", str(runs_at), "--out", str(tmp_path / "m"), "--upset-limit", "2000",
+                 "--components", "50"]) == 2
+    assert seen[0].upset_limit == 2000.0 and seen[0].window_shift == 0.2
+
+
+def test_study_upset_reads_subset_and_campaign_studies(tmp_path: Path) -> None:
+    assert sg.study_upset(tmp_path) is None
+    (tmp_path / "campaign.json").write_text(json.dumps({"signal": "a.b", "threshold": 3.0}))
+    assert sg.study_upset(tmp_path) == ("a.b", 3.0)
+    (tmp_path / "summary.json").write_text(json.dumps({"threshold": 2000.0, "problem": {}}))
+    with pytest.raises(ValueError, match="names no upset signal"):
+        sg.study_upset(tmp_path)
