@@ -1,36 +1,22 @@
 """Train the SVM upset predictor and write the monitor's model file (paper step B).
 
-Pipeline: window features (``fmus/monitor/features.py``, the code the
-monitor runs online) -> a stratified hold-out split (by run when runs are
-known) -> greedy forward selection
-(:func:`~kiteguard.analysis.selection.forward_select`: stratified 10-fold CV,
-folds grouped by run when runs are known, each training fold balanced once by
-Mahalanobis SMOTE, a ridge least-squares classifier per candidate, mean MCC,
-relative-gain stop) -> the final predictor on the selected features.
+:func:`train` is hold-out, fit, write: the first of ``holdout_folds`` (5)
+stratified folds (runs kept whole when runs are known) is split off; the
+predictor of :func:`~.predictor.make_predictor` (window features -> greedy
+forward selection -> Mahalanobis SMOTE, StandardScaler, Nystroem RBF map,
+LinearSVC -> the cut of largest MCC on the real training windows) is fitted on
+the rest; its confusion matrix on the hold-out is an honest estimate for unseen
+runs (CV predictions of the selection folds would not be: the selection chose
+the features by their score on exactly those folds). The written model is the
+one evaluated, fitted on 4/5 of the windows.
 
-The final model is :func:`~kiteguard.analysis.selection.rbf_pipeline`:
-Mahalanobis SMOTE -> StandardScaler -> Nystroem map of the RBF kernel ->
-LinearSVC, an approximate RBF SVM. It is final rather than exact ``SVC``
-because its fit time grows about linearly with the balanced vectors (n^1.1)
-where exact ``SVC`` grows as n^1.8-n^3 with the number of support vectors,
-at the same hold-out MCC (tests/benchmarks/bench_svm_scale.py). Its memory is
-~24 B per vector and component (Nystroem features plus liblinear's copy):
-~27 GB for the paper's ~1.1e6 balanced training vectors with 1000
-components; :func:`train` checks this against the available memory before
+The final SVM is Nystroem + LinearSVC rather than exact ``SVC`` because its fit
+time grows about linearly with the balanced vectors (n^1.1) where exact ``SVC``
+grows as n^1.8-n^3, at the same hold-out MCC (tests/benchmarks/bench_svm_scale.py).
+Its memory is ~24 B per vector and component (Nystroem features plus
+liblinear's copy): ~27 GB for the paper's ~1.1e6 balanced training vectors with
+1000 components; :func:`train` checks this against the available memory before
 it starts and names the largest number of components that fits.
-SMOTE is a pipeline step, so it only resamples the training data passed to
-``fit``; data held out for testing is never resampled. The fitted decision is
-then shifted so that its zero cut is the one of largest MCC on the real
-training windows (:func:`move_cut_to_best_mcc`), the rule the selection
-scored candidates with: the SVM's own cut, fitted on balanced classes, flags
-too many nominal windows at the real class ratio.
-
-Hold-out: the first of ``holdout_folds`` (5) stratified folds is split off
-before selection; selection and the final fit only see the rest, so the
-confusion matrix and MCC on it are an honest estimate for unseen runs. (CV
-predictions of the selection folds would not be: the selection chose the
-features by their score on exactly those folds.) The written model is the one
-evaluated, i.e. fitted on 4/5 of the windows.
 
 The model file (:mod:`kiteguard.fmus.monitor.svm`) holds everything the
 monitor needs to reproduce the decision values with numpy alone; the report
@@ -49,19 +35,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from imblearn.pipeline import Pipeline
 from sklearn.metrics import confusion_matrix, matthews_corrcoef
+from sklearn.pipeline import Pipeline
 
-from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extract
+from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS
 from kiteguard.fmus.monitor.svm import SvmModel, load_model, save_model
 
+from .predictor import export, make_predictor, stack_windows
 from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs, study_upset
-from .selection import Selection, cv_splits, forward_select, rbf_pipeline
-from .surrogate import best_threshold
+from .selection import Selection, cv_splits
 from .train_report import LABELS, write_report
 
-__all__ = ["TrainResult", "export", "load_model", "main_train", "result_csvs", "train",
-           "train_study"]
+__all__ = ["TrainResult", "load_model", "main_train", "result_csvs", "train", "train_study"]
 
 MODEL_FILE = "model.json"
 BYTES_PER_VALUE = 24  # the final fit holds the Nystroem features (8 B) and liblinear's copy (16 B)
@@ -94,11 +79,15 @@ def check_final_fit_memory(n_balanced: int, n_components: int,
 
 @dataclass
 class TrainResult:
-    """What :func:`train` made: model file, numpy model, fitted pipeline, selection, report.
+    """What :func:`train` made: model file, numpy model, fitted predictor, selection, report.
 
+    ``pipeline``: the fitted :func:`~.predictor.make_predictor` (windows in;
+    ``pipeline[-1]`` is its SVM with the MCC cut, on the selected features);
     ``holdout``: indices of the held-out windows (never used for selection or
-    fit); ``confusion``: the pipeline's confusion matrix on them (rows true,
-    columns predicted, labels -1, +1); ``report``: the report files by kind.
+    fit); ``confusion``: the predictor's confusion matrix on them (rows true,
+    columns predicted, labels -1, +1); ``timings``: seconds of the feature
+    extraction, the selection, the final fit and the whole fit; ``report``: the
+    report files by kind.
     """
 
     path: Path
@@ -109,43 +98,6 @@ class TrainResult:
     holdout: np.ndarray
     confusion: np.ndarray
     report: dict[str, Path]
-
-
-def export(pipeline: Pipeline, signals: Sequence[str], sample_rate: float, window_len: int,
-           taus: Sequence[int], f_high: float, features: Sequence[str],
-           header: Mapping[str, Any] | None = None) -> SvmModel:
-    """Numpy model of a fitted :func:`rbf_pipeline` (scaler, Nystroem, LinearSVC arrays)."""
-    scale, nystroem, clf = (pipeline.named_steps[k] for k in ("scale", "map", "clf"))
-    if list(clf.classes_) != [-1, 1]:
-        raise ValueError(f"labels must be -1 (upset) and +1 (nominal), got {clf.classes_}")
-    gamma = nystroem.gamma if nystroem.gamma is not None else 1.0 / scale.n_features_in_
-    return SvmModel(
-        signals=list(signals), sample_rate=float(sample_rate), window_len=int(window_len),
-        taus=[int(t) for t in taus], f_high=float(f_high), features=list(features),
-        mean=np.asarray(scale.mean_, dtype=float), scale=np.asarray(scale.scale_, dtype=float),
-        components=np.asarray(nystroem.components_, dtype=float),
-        normalization=np.asarray(nystroem.normalization_, dtype=float), gamma=float(gamma),
-        coef=np.asarray(clf.coef_[0], dtype=float), intercept=float(clf.intercept_[0]),
-        header=dict(header or {}))
-
-
-def move_cut_to_best_mcc(pipeline: Pipeline, X: np.ndarray, y: np.ndarray) -> float:
-    """Shift a fitted :func:`rbf_pipeline`'s decision so that 0 is its best-MCC cut on (X, y).
-
-    SMOTE trains the SVM on balanced classes, so its zero cut balances the
-    errors of a 50/50 mix; at the real class ratio (~1 upset in 170 windows)
-    that flags many nominal windows. The cut of largest MCC on the real
-    training rows (:func:`~.surrogate.best_threshold`, the rule the feature
-    selection scored its candidates with) is subtracted from the intercept,
-    so ``predict``, the exported model and the monitor all use it. Returns
-    the offset; 0 (no shift) when no cut beats flagging nothing or everything.
-    """
-    clf = pipeline.named_steps["clf"]
-    offset = float(best_threshold(pipeline.decision_function(X), y == clf.classes_[1]))
-    if not np.isfinite(offset):
-        return 0.0
-    clf.intercept_ = clf.intercept_ - offset
-    return offset
 
 
 def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: float,
@@ -169,10 +121,10 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     no check).
     """
     y = np.asarray(labels)
+    signals = list(windows_by_signal)
     window_lens = {np.shape(w)[1] for w in windows_by_signal.values()}
     if len(window_lens) != 1:
         raise ValueError(f"signals have different window lengths: {sorted(window_lens)}")
-    timings: dict[str, float] = {}
 
     fit_rows, test_rows = cv_splits(y, holdout_folds, seed, groups)[0]
     if not np.any(y[test_rows] == -1):
@@ -182,30 +134,23 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     check_final_fit_memory(2 * int(max(np.sum(y_fit == -1), np.sum(y_fit == 1))), n_components,
                            available_memory() if memory_limit is None else memory_limit)
 
-    t0 = time.perf_counter()
-    names, X = extract(windows_by_signal, fs, taus, f_high)
-    timings["features_s"] = time.perf_counter() - t0
-    X_fit = X[fit_rows]
-    fit_groups = None if groups is None else np.asarray(groups)[fit_rows]
-
-    t0 = time.perf_counter()
-    selection = forward_select(X_fit, y_fit, names, n_splits=n_splits, rel_tol=rel_tol,
-                               max_features=max_features, seed=seed, groups=fit_groups,
+    predictor = make_predictor(signals, fs, taus=taus, f_high=f_high, n_splits=n_splits,
+                               rel_tol=rel_tol, max_features=max_features,
+                               n_components=n_components, gamma=gamma, C=C, seed=seed,
                                n_jobs=n_jobs)
-    timings["select_s"] = time.perf_counter() - t0
-
     t0 = time.perf_counter()
-    pipeline = rbf_pipeline(seed, gamma=gamma, n_components=n_components, C=C)
-    X_selected = X_fit[:, selection.indices]
-    pipeline.fit(X_selected, y_fit)
-    offset = move_cut_to_best_mcc(pipeline, X_selected, y_fit)
-    timings["fit_s"] = time.perf_counter() - t0
+    predictor.fit(stack_windows(windows_by_signal, signals, fit_rows), y_fit,
+                  select__groups=None if groups is None else np.asarray(groups)[fit_rows])
+    features, select, cut = (predictor.named_steps[k] for k in ("features", "select", "svm"))
+    timings = {"features_s": features.fit_time_s_, "select_s": select.fit_time_s_,
+               "fit_s": cut.fit_time_s_, "total_fit_s": time.perf_counter() - t0}
+    selection = select.selection_
 
     y_test = y[test_rows]
-    predicted = pipeline.predict(X[np.ix_(test_rows, selection.indices)])
+    predicted = predictor.predict(stack_windows(windows_by_signal, signals, test_rows))
     confusion = confusion_matrix(y_test, predicted, labels=list(LABELS))
     holdout_mcc = float(matthews_corrcoef(y_test, predicted))
-    smote = pipeline.named_steps["smote"]
+    smote = cut.estimator_.pipeline_.named_steps["smote"]
     training = {
         "n_windows": {"upset": int(np.sum(y == -1)), "nominal": int(np.sum(y == 1))},
         "n_synthetic": int(sum(smote.sampling_strategy_.values())),
@@ -230,8 +175,8 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
             "rejected": None if selection.rejected is None else asdict(selection.rejected),
         },
         "final": {"model": "MahalanobisSMOTE -> StandardScaler -> Nystroem(rbf) -> LinearSVC",
-                  "n_components": int(pipeline.named_steps["map"].components_.shape[0]),
-                  "C": C, "seed": seed, "decision_offset": offset,
+                  "n_components": int(cut.estimator_.components_.shape[0]),
+                  "C": C, "seed": seed, "decision_offset": cut.offset_,
                   "decision_offset_rule": "subtracted from the LinearSVC intercept: the cut "
                                           "of largest MCC on the real (not synthetic) "
                                           "training windows"},
@@ -241,13 +186,11 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     header = {"kiteguard_version": version("kiteguard"),
               "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
               "training": training}
-    model = export(pipeline, list(windows_by_signal), fs, window_lens.pop(), taus, f_high,
-                   selection.names, header)
-    path = save_model(model, Path(out_dir) / MODEL_FILE)
+    path = save_model(export(predictor, header), Path(out_dir) / MODEL_FILE)
     report = write_report(selection, confusion, out_dir,
                           title=f"final model on {len(test_rows)} held-out windows, "
                                 f"MCC {holdout_mcc:.4f}")
-    return TrainResult(path, load_model(path), pipeline, selection, timings, test_rows,
+    return TrainResult(path, load_model(path), predictor, selection, timings, test_rows,
                        confusion, report)
 
 

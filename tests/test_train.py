@@ -16,6 +16,7 @@ from synthetic import synthetic_windows  # noqa: E402
 
 from kiteguard.analysis import segmentation as sg  # noqa: E402
 from kiteguard.analysis import train as tr  # noqa: E402
+from kiteguard.analysis.predictor import stack_windows  # noqa: E402
 from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
 from kiteguard.fmus.monitor import svm  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
@@ -34,9 +35,10 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tr.TrainResult:
 
 def test_trained_model_separates_held_out_windows(trained: tr.TrainResult) -> None:
     windows, labels = synthetic_windows(200, 4000, seed=2)
+    assert matthews_corrcoef(labels, trained.pipeline.predict(stack_windows(windows, list(windows)))
+                             ) >= 0.95
     _, X = extract(windows, FS)
     X = X[:, trained.selection.indices]
-    assert matthews_corrcoef(labels, trained.pipeline.predict(X)) >= 0.95
     decision = trained.model.decision(X)
     assert matthews_corrcoef(labels, np.where(decision > 0, 1, -1)) >= 0.95
 
@@ -45,7 +47,10 @@ def test_numpy_decision_equals_scikit_learn(trained: tr.TrainResult) -> None:
     windows, _ = synthetic_windows(50, 500, seed=3)
     _, X = extract(windows, FS)
     X = X[:, trained.selection.indices]
-    expected = trained.pipeline.decision_function(X)
+    np.testing.assert_array_equal(trained.pipeline.decision_function(
+        stack_windows(windows, list(windows))), trained.model.decision(X))
+    cut = trained.pipeline.named_steps["svm"]
+    expected = cut.estimator_.pipeline_.decision_function(X) - cut.offset_  # sklearn's arithmetic
     np.testing.assert_allclose(trained.model.decision(X), expected, rtol=0, atol=1e-9)
     # one row goes through gemv, a matrix through gemm: rounding differs, amplified by the
     # conditioning of the Nystroem normalisation (~1e7 for this one-feature model)
@@ -179,11 +184,10 @@ def test_online_equals_offline(study: tuple[tr.TrainResult, Path], name: str, h:
     assert all(online[k] == 0.0 for k in range(N - 1))  # no full window yet
 
     segments = sg.segment_runs([cols], sg.Segmentation(window_shift=0.1))
-    names, X = extract(segments.windows, segments.sample_rate)
-    X = X[:, [names.index(f) for f in result.model.features]]
     ends = np.rint(segments.end_time * FS).astype(int)
     assert len(ends) > 20
-    offline = -result.pipeline.decision_function(X)
+    offline = -result.pipeline.decision_function(stack_windows(segments.windows,
+                                                               result.model.signals))
     np.testing.assert_allclose([online[k] for k in ends], offline, rtol=0, atol=1e-9)
 
 

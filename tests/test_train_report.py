@@ -14,6 +14,7 @@ pytest.importorskip("imblearn")
 from sklearn.metrics import confusion_matrix  # noqa: E402
 from synthetic import synthetic_windows  # noqa: E402
 
+from kiteguard.analysis import predictor as pr  # noqa: E402
 from kiteguard.analysis import train as tr  # noqa: E402
 from kiteguard.analysis import train_report as rp  # noqa: E402
 from kiteguard.analysis.selection import Selection, Step  # noqa: E402
@@ -65,7 +66,7 @@ def test_confusion_matrix_is_the_models_on_the_holdout(
     assert 0 < np.sum(labels[held] == -1) < 40  # stratified: some, not all upset windows
     _, X = extract(windows, FS)
     X_held = X[np.ix_(held, result.selection.indices)]
-    expected = confusion_matrix(labels[held], result.pipeline.predict(X_held), labels=[-1, 1])
+    expected = confusion_matrix(labels[held], result.pipeline[-1].predict(X_held), labels=[-1, 1])
     np.testing.assert_array_equal(result.confusion, expected)
     numpy_model = np.where(result.model.decision(X_held) > 0, 1, -1)
     np.testing.assert_array_equal(confusion_matrix(labels[held], numpy_model, labels=[-1, 1]),
@@ -86,8 +87,8 @@ def test_holdout_is_used_for_neither_selection_nor_fit(
         seen.append(X.copy())
         return select(X, *args, **kwargs)
 
-    select = tr.forward_select
-    monkeypatch.setattr(tr, "forward_select", recording_select)
+    select = pr.forward_select
+    monkeypatch.setattr(pr, "forward_select", recording_select)
     result = tr.train(windows, labels, FS, tmp_path, n_splits=3, max_features=1,
                       n_components=50, seed=2)
     _, X = extract(windows, FS)
@@ -95,7 +96,8 @@ def test_holdout_is_used_for_neither_selection_nor_fit(
     assert held.isdisjoint(row.tobytes() for row in seen[0])
     assert len(seen[0]) + len(held) == len(labels)
     n_synthetic = result.model.header["training"]["n_synthetic"]
-    assert result.pipeline.named_steps["scale"].n_samples_seen_ == len(seen[0]) + n_synthetic
+    scale = result.pipeline[-1].estimator_.pipeline_.named_steps["scale"]
+    assert scale.n_samples_seen_ == len(seen[0]) + n_synthetic
 
 
 def test_markdown_names_the_rejected_candidate(tmp_path: Path) -> None:

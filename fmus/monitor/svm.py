@@ -61,6 +61,25 @@ def wind_w(wind_o_x: Any, wind_o_y: Any, wind_o_z: Any,
     return c * x + s * y, s * x - c * y, -z
 
 
+def rbf_decision(rows: np.ndarray, mean: np.ndarray, scale: np.ndarray, components: np.ndarray,
+                 c2: np.ndarray, normalization: np.ndarray, gamma: float, coef: np.ndarray,
+                 intercept: float) -> np.ndarray:
+    """Decision values of feature rows (n, n_features) under the pipeline arrays.
+
+    ``c2``: the square norms of the components. The offline predictor
+    (``analysis/predictor.py``) and the monitor both evaluate their decisions here.
+    """
+    z = (rows - mean) / scale
+    # Squared distances in scikit-learn's arithmetic (|z|^2 - 2 z.c + |c|^2, clipped
+    # at 0): the normalisation of an ill-conditioned Nystroem basis amplifies rounding,
+    # so the exact difference form would drift from decision_function by ~1e-9.
+    d2 = -2.0 * (z @ components.T)
+    d2 += np.einsum("ij,ij->i", z, z)[:, None]
+    d2 += c2[None, :]
+    np.maximum(d2, 0.0, out=d2)
+    return np.exp(d2 * -gamma) @ normalization.T @ coef + intercept
+
+
 def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -98,15 +117,8 @@ class SvmModel:
         rows = np.atleast_2d(x)
         if rows.shape[1] != len(self.features):
             raise ValueError(f"expected {len(self.features)} features, got {rows.shape[1]}")
-        z = (rows - self.mean) / self.scale
-        # Squared distances in scikit-learn's arithmetic (|z|^2 - 2 z.c + |c|^2, clipped
-        # at 0): the normalisation of an ill-conditioned Nystroem basis amplifies rounding,
-        # so the exact difference form would drift from decision_function by ~1e-9.
-        d2 = -2.0 * (z @ self.components.T)
-        d2 += np.einsum("ij,ij->i", z, z)[:, None]
-        d2 += self._c2[None, :]
-        np.maximum(d2, 0.0, out=d2)
-        out = np.exp(d2 * -self.gamma) @ self.normalization.T @ self.coef + self.intercept
+        out = rbf_decision(rows, self.mean, self.scale, self.components, self._c2,
+                           self.normalization, self.gamma, self.coef, self.intercept)
         return float(out[0]) if x.ndim == 1 else out
 
     def used_signals(self) -> list[str]:

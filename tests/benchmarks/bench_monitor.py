@@ -1,7 +1,7 @@
 """Online cost of the SVM monitor per sample (paper step B predictor in the loop).
 
 Run as ``python tests/benchmarks/bench_monitor.py [--samples 3000] [--components 1000]
-[--profile]``. Fits the final pipeline (:func:`rbf_pipeline`, Nystroem with
+[--profile]``. Fits the final SVM (:class:`NystroemSVM`, Nystroem with
 ``--components``) on synthetic 5 s windows at 10 Hz with nine features shaped
 like the paper's ordered list (four signals), writes the model file and steps
 a :class:`Monitor` one sample per call (h = 1 / f_s, every call scores a full
@@ -27,9 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: synth
 
 from synthetic import synthetic_windows  # noqa: E402
 
+from kiteguard.analysis.predictor import NystroemSVM, model_of  # noqa: E402
 from kiteguard.analysis.segmentation import DEFAULT_SIGNALS  # noqa: E402
-from kiteguard.analysis.selection import rbf_pipeline  # noqa: E402
-from kiteguard.analysis.train import export  # noqa: E402
 from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extract  # noqa: E402
 from kiteguard.fmus.monitor.model import Monitor  # noqa: E402
 from kiteguard.fmus.monitor.svm import save_model  # noqa: E402
@@ -41,7 +40,7 @@ FEATURES = ("F_t.crest", "e_p.trev_tau10", "F_t.max_slope", "F_t.mean",
 """The paper's ordered feature list in this project's names."""
 
 INPUTS = ("wind_O_x", "wind_O_y", "wind_O_z", "wind_direction", "a_z_tau",
-          "tether_force_ground", "alpha", "path_error")
+          "tether_force_kite", "alpha", "path_error")
 
 
 def write_model(folder: Path, n_components: int) -> Path:
@@ -50,8 +49,8 @@ def write_model(folder: Path, n_components: int) -> Path:
     windows, labels = synthetic_windows(300, 6000, seed=0, n=N, signals=signals)
     names, X = extract(windows, FS)
     cols = [names.index(f) for f in FEATURES]
-    pipeline = rbf_pipeline(0, n_components=n_components).fit(X[:, cols], labels)
-    model = export(pipeline, signals, FS, N, DEFAULT_TAUS, DEFAULT_F_HIGH, FEATURES)
+    svm = NystroemSVM(n_components=n_components, random_state=0).fit(X[:, cols], labels)
+    model = model_of(svm, signals, FS, N, DEFAULT_TAUS, DEFAULT_F_HIGH, FEATURES)
     return save_model(model, folder / "model.json")
 
 

@@ -54,14 +54,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: synth
 
 from synthetic import synthetic_windows  # noqa: E402
 
+from kiteguard.analysis.predictor import BestMccCut, NystroemSVM  # noqa: E402
 from kiteguard.analysis.segmentation import DEFAULT_SIGNALS  # noqa: E402
-from kiteguard.analysis.selection import (  # noqa: E402
-    MahalanobisSMOTE,
-    cv_splits,
-    rbf_pipeline,
-)
+from kiteguard.analysis.selection import MahalanobisSMOTE, cv_splits  # noqa: E402
 from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
-from kiteguard.analysis.train import TrainResult, move_cut_to_best_mcc, train  # noqa: E402
+from kiteguard.analysis.train import TrainResult, train  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
 
 FS = 10.0
@@ -123,7 +120,7 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
               f"{'MCC, best cut':>14s}  size")
     print(header + "\n   " + "-" * (len(header) - 3))
 
-    def row(label: str, model: Pipeline, t_fit: float, own_cut: float, best_cut: float,
+    def row(label: str, model: Any, t_fit: float, own_cut: float, best_cut: float,
             size: str) -> None:
         """Hold-out MCC at the model's own cut (SVM's zero) and at its best-MCC training cut."""
         decision, t_pred = timed(model.decision_function, X[held])
@@ -135,10 +132,11 @@ def subsample(args: argparse.Namespace, rows: list[tuple[str, str, str]]) -> lis
         best_threshold(exact.decision_function(X[fit]), y[fit] == 1),
         f"{exact[-1].n_support_.sum()} support vectors")
     offset = result.model.header["training"]["final"]["decision_offset"]
-    row(f"Nystroem({N_COMPONENTS}) + LinearSVC (rbf_pipeline)", result.pipeline,
+    row(f"Nystroem({N_COMPONENTS}) + LinearSVC (train's)", result.pipeline[-1],
         result.timings["fit_s"], -offset, 0.0, f"{N_COMPONENTS} components")
-    fewer, t_fewer = timed(rbf_pipeline(0, n_components=args.components).fit, X[fit], y[fit])
-    offset = move_cut_to_best_mcc(fewer, X[fit], y[fit])
+    fewer, t_fewer = timed(BestMccCut(NystroemSVM(n_components=args.components)).fit, X[fit],
+                           y[fit])
+    offset = fewer.offset_
     row(f"Nystroem({args.components}) + LinearSVC", fewer, t_fewer, -offset, 0.0,
         f"{args.components} components")
     a, b = power_law((n_bal / 2, n_bal), (t_half, t_exact))
