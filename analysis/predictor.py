@@ -22,9 +22,10 @@ CV tools work on the whole predictor, selection included::
 
 :func:`export` turns a fitted predictor into the monitor's model file
 (:class:`~kiteguard.fmus.monitor.svm.SvmModel`). ``decision_function`` is the
-model file's decision, computed by the monitor's own arithmetic
-(:func:`~kiteguard.fmus.monitor.svm.rbf_decision`); > 0 means nominal (+1),
-< 0 upset (-1).
+model file's decision, computed by the monitor's own compiled kernels
+(:func:`~kiteguard.fmus.monitor.features.window_features`,
+:func:`~kiteguard.fmus.monitor.svm.row_decision`), so the monitor reproduces it
+bit for bit; > 0 means nominal (+1), < 0 upset (-1).
 """
 
 from __future__ import annotations
@@ -40,14 +41,10 @@ from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
 from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extract, feature_names
-from kiteguard.fmus.monitor.svm import SvmModel, rbf_decision
+from kiteguard.fmus.monitor.svm import SvmModel, fold_weights, rbf_decision, square_norms
 
 from .selection import Selection, forward_select, rbf_pipeline
 from .surrogate import best_threshold
-
-DECISION_BLOCK = 8192
-"""Rows per block of :meth:`NystroemSVM.decision_function` (bounds its (rows x components)
-temporaries: 0.2 GB at 1000 components, not 14 GB for the paper's 5.7e5 fit rows)."""
 
 
 def stack_windows(windows: Mapping[str, np.ndarray], signals: Sequence[str],
@@ -162,7 +159,8 @@ class NystroemSVM(ClassifierMixin, BaseEstimator):
     (``pipeline_``, SMOTE on the training rows only) and keeps the arrays the
     monitor needs (``mean_``, ``scale_``, ``components_``, ``normalization_``,
     ``gamma_``, ``coef_``, ``intercept_``); ``decision_function`` evaluates them with
-    the monitor's arithmetic. Labels must be -1 (upset) and +1 (nominal).
+    the monitor's compiled arithmetic (normalisation folded into ``weights_``), so
+    the monitor reproduces it bit for bit. Labels must be -1 (upset) and +1 (nominal).
     """
 
     def __init__(self, n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
@@ -193,19 +191,16 @@ class NystroemSVM(ClassifierMixin, BaseEstimator):
                             else 1.0 / scale.n_features_in_)
         self.coef_ = np.asarray(clf.coef_[0], dtype=float)
         self.intercept_ = float(clf.intercept_[0])
+        self.components_t_ = np.ascontiguousarray(self.components_.T)
+        self.c2_ = square_norms(self.components_)
+        self.weights_ = fold_weights(self.normalization_, self.coef_)
         return self
 
     def decision_function(self, X: Any) -> np.ndarray:
-        check_is_fitted(self, "coef_")
-        X = np.asarray(X, dtype=float)
-        c2 = np.einsum("ij,ij->i", self.components_, self.components_)
-        out = np.empty(len(X))
-        for start in range(0, len(X), DECISION_BLOCK):
-            rows = slice(start, start + DECISION_BLOCK)
-            out[rows] = rbf_decision(X[rows], self.mean_, self.scale_, self.components_, c2,
-                                     self.normalization_, self.gamma_, self.coef_,
-                                     self.intercept_)
-        return out
+        check_is_fitted(self, "weights_")
+        return rbf_decision(np.asarray(X, dtype=float), self.mean_, self.scale_,
+                            self.components_t_, self.c2_, self.weights_, self.gamma_,
+                            self.intercept_)
 
     def predict(self, X: Any) -> np.ndarray:
         return np.where(self.decision_function(X) > 0, self.classes_[1], self.classes_[0])

@@ -19,7 +19,7 @@ liblinear's copy): ~27 GB for the paper's ~1.1e6 balanced training vectors with
 it starts and names the largest number of components that fits.
 
 The model file (:mod:`kiteguard.fmus.monitor.svm`) holds everything the
-monitor needs to reproduce the decision values with numpy alone; the report
+monitor needs to reproduce the decision values (numpy and numba only); the report
 files beside it (:mod:`.train_report`) show the ordered feature list, the
 selection's convergence and the hold-out confusion matrix.
 """

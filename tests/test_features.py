@@ -171,6 +171,29 @@ def test_fft_against_direct_dft(windows: np.ndarray) -> None:
                                rtol=RTOL)
 
 
+def test_long_windows_take_numpy_s_fft_with_the_same_numbers(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Past DFT_MAX samples the spectrum is numpy's rfft: the same features to rounding,
+    and a window alone gives its batch row bit for bit."""
+    rng = np.random.default_rng(7)
+    spectral = ["fft_median", "fft_max", "fft_max_above_1hz"]
+    for n in (50, ft.DFT_MAX + 3):
+        x = 5.0 + np.cumsum(rng.normal(size=(20, n)), axis=1)
+        k = np.arange(1, n // 2 + 1)
+        amp = np.abs(x @ np.exp(-2j * np.pi * np.outer(k, np.arange(n)) / n).T) * 2 / n
+        if n % 2 == 0:
+            amp[:, -1] /= 2
+        table = ft.signal_features(x, FS, TAUS, names=spectral)
+        monkeypatch.setattr(ft, "DFT_MAX", 0)
+        fft = ft.signal_features(x, FS, TAUS, names=spectral)
+        monkeypatch.undo()
+        np.testing.assert_allclose(fft, table, rtol=1e-12)
+        np.testing.assert_allclose(table[:, 1], amp.max(axis=1), rtol=RTOL)
+    assert ft.plan(n, FS, TAUS, names=spectral).spectra(x).shape == (20, n // 2 + 1)
+    np.testing.assert_array_equal(ft.signal_features(x[3:4], FS, TAUS)[0],
+                                  ft.signal_features(x, FS, TAUS)[3])
+
+
 def test_fft_amplitude_and_band() -> None:
     """A 0.4 Hz sinusoid of amplitude 3 on a bin plus 1.6 Hz of amplitude 0.5 and a DC offset."""
     n = 50
@@ -211,11 +234,8 @@ def test_extract_stacks_signals(windows: np.ndarray) -> None:
         ft.extract({"a": windows, "b": windows[:3]}, FS, TAUS)
 
 
-def test_extract_in_blocks_equals_one_pass(windows: np.ndarray,
-                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    """Blocks of windows (a last one shorter) give the numbers of one pass, bit for bit."""
-    monkeypatch.setattr(ft, "EXTRACT_BLOCK", 7)
-    assert windows.shape[0] % 7
+def test_extract_is_each_signal_s_features(windows: np.ndarray) -> None:
+    """The stacked matrix holds each signal's own features, bit for bit."""
     _, matrix = ft.extract({"a": windows, "b": windows[::-1]}, FS, TAUS)
     whole = np.hstack([ft.signal_features(w, FS, TAUS) for w in (windows, windows[::-1])])
     np.testing.assert_array_equal(matrix, whole)

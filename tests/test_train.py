@@ -16,10 +16,15 @@ from synthetic import synthetic_windows  # noqa: E402
 
 from kiteguard.analysis import segmentation as sg  # noqa: E402
 from kiteguard.analysis import train as tr  # noqa: E402
-from kiteguard.analysis.predictor import stack_windows  # noqa: E402
+from kiteguard.analysis.predictor import NystroemSVM, model_of, stack_windows  # noqa: E402
 from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
+from kiteguard.fmus.monitor import features as ft  # noqa: E402
 from kiteguard.fmus.monitor import svm  # noqa: E402
-from kiteguard.fmus.monitor.features import extract  # noqa: E402
+from kiteguard.fmus.monitor.features import (  # noqa: E402
+    DEFAULT_F_HIGH,
+    DEFAULT_TAUS,
+    extract,
+)
 from kiteguard.fmus.monitor.model import Monitor  # noqa: E402
 
 FS = 10.0
@@ -44,17 +49,26 @@ def test_trained_model_separates_held_out_windows(trained: tr.TrainResult) -> No
 
 
 def test_numpy_decision_equals_scikit_learn(trained: tr.TrainResult) -> None:
+    """The model file's decision is the predictor's, bit for bit, and scikit-learn's function.
+
+    Folding the normalisation into the weights sums in another order than scikit-learn's
+    (k @ N^T) @ coef: they agree to the rounding of that product, eps x sum_k |coef_k|
+    sum_j |N_kj| k_j (~1e-9 here: the Nystroem basis is ill-conditioned), not bit for bit.
+    """
     windows, _ = synthetic_windows(50, 500, seed=3)
     _, X = extract(windows, FS)
     X = X[:, trained.selection.indices]
+    model = trained.model
     np.testing.assert_array_equal(trained.pipeline.decision_function(
-        stack_windows(windows, list(windows))), trained.model.decision(X))
+        stack_windows(windows, list(windows))), model.decision(X))
+    assert model.decision(X[5]) == model.decision(X)[5]
     cut = trained.pipeline.named_steps["svm"]
     expected = cut.estimator_.pipeline_.decision_function(X) - cut.offset_  # sklearn's arithmetic
-    np.testing.assert_allclose(trained.model.decision(X), expected, rtol=0, atol=1e-9)
-    # one row goes through gemv, a matrix through gemm: rounding differs, amplified by the
-    # conditioning of the Nystroem normalisation (~1e7 for this one-feature model)
-    assert trained.model.decision(X[5]) == pytest.approx(expected[5], abs=1e-8)
+    z = (X - model.mean) / model.scale
+    k = np.exp(-model.gamma * ((z[:, None, :] - model.components[None]) ** 2).sum(axis=2))
+    rounding = np.finfo(float).eps * (k @ np.abs(model.normalization).T) @ np.abs(model.coef)
+    assert np.all(np.abs(model.decision(X) - expected) <= rounding)
+    assert np.abs(model.decision(X) - expected).max() > 0  # another order of summation
 
 
 def test_final_cut_is_the_best_mcc_cut_on_the_training_rows(trained: tr.TrainResult) -> None:
@@ -188,7 +202,39 @@ def test_online_equals_offline(study: tuple[tr.TrainResult, Path], name: str, h:
     assert len(ends) > 20
     offline = -result.pipeline.decision_function(stack_windows(segments.windows,
                                                                result.model.signals))
-    np.testing.assert_allclose([online[k] for k in ends], offline, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal([online[k] for k in ends], offline)  # the same kernels
+
+
+EVERY_KIND = ("F_t.fft_median", "v_w_y.mean", "alpha.fft_max_above_1hz", "F_t.crest",
+              "a_z_tau.mad", "e_p.trev_tau10", "v_w_x.median", "v_w_z.cumsum_range",
+              "F_t.max_slope", "alpha.kurtosis")
+"""Features of every signal and every kind of intermediate (spectrum, sort, lags, W frame)."""
+
+
+@pytest.mark.parametrize("spectrum", ["table", "numpy"])
+def test_online_equals_offline_for_every_kind_of_feature(
+        study: tuple[tr.TrainResult, Path], tmp_path: Path, spectrum: str,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A model on wind, spectrum, sorted and lagged features scores online bit for bit,
+    with the kernel's table DFT and with numpy's rfft (the one of windows > DFT_MAX)."""
+    if spectrum == "numpy":
+        monkeypatch.setattr(ft, "DFT_MAX", 0)
+    _, runs = study
+    signals = [s.name for s in sg.DEFAULT_SIGNALS]
+    segments = sg.segment_runs(tr.result_csvs([runs]), sg.Segmentation(window_shift=1.0))
+    names, X = extract(segments.windows, segments.sample_rate)
+    X = X[:, [names.index(f) for f in EVERY_KIND]]
+    svm_ = NystroemSVM(n_components=80, random_state=0).fit(X, segments.labels)
+    model = model_of(svm_, signals, FS, N, DEFAULT_TAUS, DEFAULT_F_HIGH, EVERY_KIND)
+    path = svm.save_model(model, tmp_path / "model.json")
+    cols = sg.read_csv(runs / "upset" / "run05.csv")
+    online = run_monitor(path, cols, 0.1)
+    one = sg.segment_runs([cols], sg.Segmentation(window_shift=0.1))
+    _, X_run = extract(one.windows, one.sample_rate)
+    offline = -svm_.decision_function(X_run[:, [names.index(f) for f in EVERY_KIND]])
+    ends = np.rint(one.end_time * FS).astype(int)
+    np.testing.assert_array_equal([online[k] for k in ends], offline)
+    assert np.ptp(offline) > 0.1  # the scores move: a real comparison
 
 
 def test_monitor_rejects_a_step_that_skips_samples(study: tuple[tr.TrainResult, Path]) -> None:

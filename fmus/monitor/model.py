@@ -23,18 +23,22 @@ need, sampled at the model's sample rate f_s:
   so ``path_error`` is its value at t (one step old). A step that skips a
   sample instant (h > 1 / f_s or misaligned) is an error.
 - Wind in frame W is computed from the O-frame wind and the wind direction
-  with :func:`.svm.wind_w`, the formula the training segmentation uses.
-- At each sample with a full window the selected features of the trailing
-  window are computed with :mod:`.features` (only the base features the model
-  uses, all used signals in one call; the same values as the offline
-  extraction) and scored:
+  with :func:`.svm.wind_w_sample`, the arithmetic of the training
+  segmentation's :func:`.svm.wind_w`.
+- At each sample with a full window only the selected features of the
+  trailing window are computed (:func:`.features.window_features`, per used
+  signal only the base features the model uses) and scored
+  (:func:`.svm.window_decision`): the compiled kernels the offline predictor runs,
+  so the score is bit for bit the offline one.
   ``upset_score = -decision`` (decision > 0 is the SVM's nominal class +1),
   so a positive score means upset, and ``upset_flag = upset_score > 0``, as
   the role says. Before the first full window the score is 0 and the flag
   False; between sample instants both hold their last values.
 
-The threshold predictor's step is one numba kernel (cached on disk) on the
-role arrays; the SVM path keeps its vectorised numpy.
+Both predictors' steps are numba kernels (cached on disk) on the role arrays;
+an SVM sample is two kernel calls (with numpy's rfft of the window between
+them for a selected spectral feature of a window longer than
+:data:`.features.DFT_MAX`).
 """
 
 from __future__ import annotations
@@ -46,8 +50,15 @@ from numba import njit
 
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
-from .features import base_names, signal_features
-from .svm import INPUT_SIGNALS, WIND_SIGNALS, SvmModel, load_model, wind_w
+from .features import base_names, plan
+from .svm import (
+    INPUT_SIGNALS,
+    WIND_SIGNALS,
+    SvmModel,
+    load_model,
+    wind_w_sample,
+    window_decision,
+)
 
 _GRID_TOL = 1e-6  # a time is on the sample grid when |t f_s - round(t f_s)| is below this
 # Positions in the role arrays (contract order, tests/test_monitor.py checks them).
@@ -92,13 +103,20 @@ class Monitor(Ports):
         self._sources = np.array([WIND_SIGNALS.index(s) if s in WIND_SIGNALS
                                   else len(WIND_SIGNALS) + self.input_index(INPUT_SIGNALS[s])
                                   for s in self._signals])
-        split = [f.split(".", 1) for f in svm.features]
-        needed = {feat for _, feat in split}
-        # only the base features the model selected are computed, for all used signals in
-        # one call (a row per signal); _rows, _cols pick the model's columns from it
-        self._base = [b for b in base_names(svm.taus, svm.f_high) if b in needed]
+        # per used signal only the base features the model selected (codes padded with -1);
+        # _rows, _cols pick the model's columns from the per-signal outputs
+        split = [tuple(f.split(".", 1)) for f in svm.features]
+        known = base_names(svm.taus, svm.f_high)
+        wanted = [[b for b in known if (sig, b) in split] for sig in self._signals]
+        self._codes = np.full((len(self._signals), max(map(len, wanted))), -1, dtype=np.int64)
+        for r, names in enumerate(wanted):
+            self._codes[r, :len(names)] = [known.index(b) for b in names]
         self._rows = np.array([self._signals.index(sig) for sig, _ in split])
-        self._cols = np.array([self._base.index(feat) for _, feat in split])
+        self._cols = np.array([wanted[self._signals.index(sig)].index(feat)
+                               for sig, feat in split])
+        self._plan = plan(svm.window_len, svm.sample_rate, svm.taus, svm.f_high,
+                          sorted({b for names in wanted for b in names}, key=known.index))
+        self._features = np.zeros(self._codes.shape)
         self._svm = svm
         # each sample is written at pos and pos + n, so the window is always the contiguous
         # view [start, start + n) of this double-length buffer (no copy per sample)
@@ -138,19 +156,20 @@ class Monitor(Ports):
 
     def _sample(self, svm: SvmModel) -> None:
         """Push the current inputs into the ring buffer; score the window once it is full."""
-        x = self.inputs
-        values = np.concatenate((wind_w(x[IN_WIND], x[IN_WIND + 1], x[IN_WIND + 2],
-                                        x[IN_DIRECTION]), x))
         n = svm.window_len
-        pos = self._count % n
-        self._buffer[:, pos] = self._buffer[:, pos + n] = values[self._sources]
+        _push(self.inputs, self._buffer, self._count % n, self._sources)
         self._count += 1
         if self._count < n:
             return
         start = self._count % n  # oldest sample of the window
         window = self._buffer[:, start:start + n]
-        features = signal_features(window, svm.sample_rate, svm.taus, svm.f_high, self._base)
-        self.upset_score = -float(svm.decision(features[self._rows, self._cols]))
+        p = self._plan
+        decision = window_decision(window, p.spectra(window), self._codes, p.taus,
+                                   p.sample_rate, p.high, p.dft_cos, p.dft_sin, self._features,
+                                   self._rows, self._cols, svm.mean, svm.scale,
+                                   svm.components_t, svm.c2, svm.weights, svm.gamma,
+                                   svm.intercept)
+        self.upset_score = -decision
         self.upset_flag = self.upset_score > 0.0
 
 
@@ -161,3 +180,19 @@ def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray) ->
     score = inputs[IN_FORCE] / max(threshold, 1e-9) - 1.0
     outputs[OUT_SCORE] = score
     outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _push(inputs: np.ndarray, buffer: np.ndarray, pos: int, sources: np.ndarray) -> None:
+    """Write one sample of every used signal at pos and pos + n of the double-length buffer.
+
+    ``sources``: each signal's position in [wind in W (3), inputs].
+    """
+    w = wind_w_sample(inputs[IN_WIND], inputs[IN_WIND + 1], inputs[IN_WIND + 2],
+                      inputs[IN_DIRECTION])
+    n = buffer.shape[1] // 2
+    for r in range(sources.shape[0]):
+        k = sources[r]
+        value = w[0] if k == 0 else w[1] if k == 1 else w[2] if k == 2 else inputs[k - 3]
+        buffer[r, pos] = value
+        buffer[r, pos + n] = value

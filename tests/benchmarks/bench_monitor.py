@@ -1,14 +1,15 @@
 """Online cost of the SVM monitor per sample (paper step B predictor in the loop).
 
 Run as ``python tests/benchmarks/bench_monitor.py [--samples 3000] [--components 1000]
-[--profile]``. Fits the final SVM (:class:`NystroemSVM`, Nystroem with
+[--repeat 3] [--profile]``. Fits the final SVM (:class:`NystroemSVM`, Nystroem with
 ``--components``) on synthetic 5 s windows at 10 Hz with nine features shaped
 like the paper's ordered list (four signals), writes the model file and steps
 a :class:`Monitor` one sample per call (h = 1 / f_s, every call scores a full
-window). Prints the mean wall time per sample; ``--profile`` adds the
-cProfile top functions. Most of a sample is the (1000 x 1000) product of the
-Nystroem normalisation; on a busy machine OpenBLAS's threads make it several
-times slower, ``OPENBLAS_NUM_THREADS=1`` keeps it steady (same numbers).
+window), setting its eight inputs before each step as a master does. Prints
+the mean wall and CPU time per sample, best of ``--repeat`` passes;
+``--profile`` adds the cProfile top functions.
+Most of a sample is the kernel sum over the components (one exp each), then
+numpy's rfft of the window (two of the four signals need their spectrum).
 """
 
 from __future__ import annotations
@@ -54,21 +55,26 @@ def write_model(folder: Path, n_components: int) -> Path:
     return save_model(model, folder / "model.json")
 
 
-def run(monitor: Monitor, inputs: np.ndarray, first: int) -> float:
-    """Step the monitor once per row of ``inputs`` from sample ``first``; mean s per step."""
+def run(monitor: Monitor, inputs: np.ndarray, first: int) -> tuple[float, float]:
+    """Step the monitor once per row of ``inputs`` from sample ``first``.
+
+    Returns the mean wall and CPU seconds per step (the CPU time of this process
+    leaves out the time other jobs on a shared machine hold the core).
+    """
     h = 1.0 / FS
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k, row in enumerate(inputs, first):
         for name, value in zip(INPUTS, row, strict=True):
             setattr(monitor, name, value)
         monitor.step(k * h, h)
-    return (time.perf_counter() - t0) / len(inputs)
+    return ((time.perf_counter() - t0) / len(inputs), (time.process_time() - c0) / len(inputs))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=3000)
     parser.add_argument("--components", type=int, default=1000)
+    parser.add_argument("--repeat", type=int, default=3, help="passes; the best is shown")
     parser.add_argument("--profile", action="store_true")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -76,14 +82,20 @@ def main() -> None:
         monitor = Monitor()
         monitor.model_path = str(path)
         monitor.initialize()
-        inputs = np.random.default_rng(1).normal(size=(N + 2 * args.samples, len(INPUTS)))
+        inputs = np.random.default_rng(1).normal(size=(N + args.samples, len(INPUTS)))
         run(monitor, inputs[:N], 0)  # fill the window
-        per_step = run(monitor, inputs[N:N + args.samples], N)
+        first = N
+        passes = []
+        for _ in range(args.repeat):
+            passes.append(run(monitor, inputs[N:], first))
+            first += args.samples
+        wall, cpu = min(p[0] for p in passes), min(p[1] for p in passes)
         print(f"SVM monitor, {len(FEATURES)} features, {args.components} Nystroem components: "
-              f"{per_step * 1e3:.3f} ms per sample ({args.samples} samples)")
+              f"{wall * 1e6:.1f} us wall, {cpu * 1e6:.1f} us CPU per sample (best of "
+              f"{args.repeat} x {args.samples} samples)")
         if args.profile:
             profile = cProfile.Profile()
-            profile.runcall(run, monitor, inputs[N + args.samples:], N + args.samples)
+            profile.runcall(run, monitor, inputs[N:], first)
             pstats.Stats(profile).sort_stats("cumulative").print_stats(18)
 
 
