@@ -27,9 +27,10 @@ Definitions (``t_i`` the logged times, all quantities SI):
   integral over their whole span. A cycle still under way at the end is not listed.
 - Per cycle, ``energy_J``, ``max_tether_force_N`` and ``min_altitude_m`` use the closed
   span; so do the threshold predictor's figures: ``peak_force_ratio`` is the largest
-  ``F_t / max(tether_force_set, F_ref)`` with F_ref the largest set point of the
-  run (the traction set point, as the monitor's ``force_reference``), so the paper's rule
-  F_t > F_t,set (1 + q) fires in the cycle iff it exceeds 1 + q; ``warning_force_ratio``
+  ``F_t / F_ref`` over the rows flown on the figure of eight (modes 1, 2, 4, where the
+  monitor watches) with F_ref the largest set point of the run (the traction set point,
+  the monitor's ``force_set_traction``), so the paper's rule F_t > F_t,set (1 + q) fires
+  in the cycle iff it exceeds 1 + q; ``warning_force_ratio``
   is the same maximum over the rows up to :data:`REACTION_SHIFT` before the cycle's first
   sample above :data:`RUPTURE_FORCE` (None in a cycle without one), so the rule warns in
   time iff it exceeds 1 + q. The traction RMS values use the traction rows of the
@@ -49,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from kiteguard.fmus.common.vehicle import (
+    FIGURE_OF_EIGHT_MODES,
     LAUNCH,
     RETRACTION,
     RUPTURE_FORCE,
@@ -94,7 +96,8 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
         if mode is not None:
             ratio = None
             if force is not None and force_set is not None and _max(force_set) is not None:
-                ratio = force / np.maximum(force_set, _max(force_set))
+                watched = np.isin(np.rint(mode), FIGURE_OF_EIGHT_MODES)
+                ratio = np.where(watched, force / _max(force_set), np.nan)
             cycles = [_cycle(t, a, b, mode, power, force, ground, force_set, ratio,
                              path_error, altitude) for a, b in _cycle_bounds(count, mode)]
             out["cycles"] = cycles

@@ -2,7 +2,7 @@
 
 ``python tests/controller_trace.py`` writes the pinned trace
 ``tests/data/controller_trace.npz`` that tests/test_controller.py replays. Its
-segments are a pumping cycle compressed to 30 s by the controller's
+segments are a pumping cycle compressed to 50 s by the controller's
 parameters (traction with the airspeed reserve, the avoidance for a 0.5 s
 forced upset flag, transition to retraction, the tether length limit,
 retraction, the transition to traction and traction again) and 3 s of a
@@ -42,7 +42,7 @@ EVERY = 10  # controller steps per stored output row (their mean)
 CONTROLLER = "components.controller.parameters."
 LAUNCH_START = (200.0, 0.0, -120.0)  # m, in O
 SEGMENTS = {  # scenario, stop time, overrides, forced upset flag (from, to)
-    "cycle": ("nominal", 30.0, [CONTROLLER + "initial_mode=1",
+    "cycle": ("nominal", 50.0, [CONTROLLER + "initial_mode=1",
                                 CONTROLLER + "transition_end=0.05",
                                 CONTROLLER + "tether_length_max=365",
                                 CONTROLLER + "tether_length_limit=370"], (5.0, 5.5)),

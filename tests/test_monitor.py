@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import pytest
 
+from kiteguard.fmus.common.vehicle import LAUNCH, RETRACTION, TO_RETRACTION, TO_TRACTION, TRACTION
 from kiteguard.fmus.monitor import model as monitor_model
 from kiteguard.fmus.monitor.model import Monitor
 
 
-def test_threshold_refers_to_the_larger_of_set_point_and_reference() -> None:
+@pytest.mark.parametrize("mode", [TRACTION, TO_RETRACTION, TO_TRACTION])
+def test_threshold_refers_to_the_traction_set_point_on_the_figure_of_eight(mode: int) -> None:
+    """F_t > (1 + q) F_set,traction: the current set point (10 N in the avoidance) is ignored."""
     monitor = Monitor()
-    monitor.margin, monitor.force_reference = 0.1, 1600.0
+    monitor.margin, monitor.force_set_traction = 0.1, 1600.0
     monitor.tether_force_set, monitor.tether_force_kite = 10.0, 1700.0  # avoidance set point
+    monitor.flight_mode = mode
     monitor.initialize()
     assert monitor.upset_score == pytest.approx(1700.0 / 1760.0 - 1.0)
     assert not monitor.upset_flag
@@ -20,11 +24,23 @@ def test_threshold_refers_to_the_larger_of_set_point_and_reference() -> None:
     assert monitor.upset_score == pytest.approx(1800.0 / 1760.0 - 1.0) and monitor.upset_flag
 
 
+@pytest.mark.parametrize("mode", [LAUNCH, RETRACTION])
+def test_threshold_predictor_is_quiet_in_launch_and_retraction(mode: int) -> None:
+    monitor = Monitor()
+    monitor.tether_force_kite, monitor.flight_mode = 5000.0, mode
+    monitor.initialize()
+    assert monitor.upset_score == -1.0 and not monitor.upset_flag
+    monitor.flight_mode = TRACTION
+    monitor.step(0.0, 0.01)
+    assert monitor.upset_score == pytest.approx(5000.0 / 1760.0 - 1.0) and monitor.upset_flag
+
+
 def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
     inputs = {monitor_model.IN_WIND: ("wind_O_x", "wind_O_y", "wind_O_z"),
               monitor_model.IN_DIRECTION: ("wind_direction",),
               monitor_model.IN_FORCE: ("tether_force_kite",),
-              monitor_model.IN_FORCE_SET: ("tether_force_set",)}
+              monitor_model.IN_FORCE_SET: ("tether_force_set",),
+              monitor_model.IN_MODE: ("flight_mode",)}
     outputs = {monitor_model.OUT_FLAG: ("upset_flag",), monitor_model.OUT_SCORE: ("upset_score",)}
     for layout, names in ((inputs, Monitor.INPUTS), (outputs, Monitor.OUTPUTS)):
         for start, block in layout.items():

@@ -25,13 +25,18 @@ from kiteguard.orchestrator.scenario import builtin_scenarios, load_scenario
 
 DEFAULT = builtin_scenarios()["default"]
 
-# The built-in threshold predictor (fmus/monitor/model.py) on forces in kN.
+# The built-in threshold predictor (fmus/monitor/model.py) on forces in kN: F_t against
+# (1 + q) F_set,traction on the figure of eight (flight modes 1, 2, 4), quiet elsewhere.
 MONITOR_CODE = """
-    fmi2Real threshold = (1.0 + margin_rel) * F_set_kN;
+    fmi2Real threshold = (1.0 + margin_rel) * F_trac_kN;
     if (!(margin_rel > -1.0)) FAIL("margin_rel must be > -1, got %g", margin_rel);
-    score = F_kite_kN / fmax(threshold, 1e-12) - 1.0;
+    score = (mode == 1 || mode == 2 || mode == 4) ? F_kite_kN / fmax(threshold, 1e-12) - 1.0
+                                                  : -1.0;
     is_upset = score > 0.0;
 """
+# The first 20 s of a cycle (the transition to traction) stay below (1 + q) 1600 N; a low
+# reference makes the flag both set and clear, so the comparison sees both values.
+TRACTION_SET_POINT = 600.0  # N
 MONITOR = CFmu(
     "third_party_monitor",
     (
@@ -44,6 +49,9 @@ MONITOR = CFmu(
         Var("aoa", "input", unit="rad", description="angle of attack"),
         Var("e_path", "input", unit="m", description="path error"),
         Var("F_set_kN", "input", unit="kN", description="tether force set point"),
+        Var("mode", "input", "Integer", start=0, description="flight mode"),
+        Var("F_trac_kN", "parameter", unit="kN", start=TRACTION_SET_POINT / 1000.0,
+            description="traction set point the threshold refers to"),
         Var("margin_rel", "parameter", unit="1", start=0.1, description="relative margin"),
         Var("is_upset", "output", "Boolean", start=False, description="upset predicted"),
         Var("score", "output", unit="1", start=0.0, description="predictor score"),
@@ -52,13 +60,13 @@ MONITOR = CFmu(
     initialize=MONITOR_CODE,
     description="threshold upset predictor with forces in kN (third-party stand-in)",
 )
-MARGIN = 0.2  # lower than the default scenario's, so that the flag is both set and clear
+MARGIN = 0.2
 KN = {"scale": 0.001}
 MAPPING = {
     "wind_O_x": "vw_north", "wind_O_y": "vw_east", "wind_O_z": "vw_down",
     "wind_direction": "wind_heading", "a_z_tau": "acc_radial",
     "tether_force_kite": {"name": "F_kite_kN", **KN}, "alpha": "aoa",
-    "path_error": "e_path", "tether_force_set": {"name": "F_set_kN", **KN},
+    "path_error": "e_path", "tether_force_set": {"name": "F_set_kN", **KN}, "flight_mode": "mode",
     "upset_flag": "is_upset", "upset_score": "score",
 }
 
@@ -107,8 +115,10 @@ def test_third_party_monitor_matches_builtin(monitor_fmu: Path, fmu_dir: Path,
     scenario = load_scenario(_third_party_scenario(tmp_path, monitor_fmu, MAPPING))
     assert check_scenario(scenario, resolve(scenario, fmu_dir)[1])[2] == []
     third = System(scenario, fmu_dir).run(seed=1)
-    builtin = System(load_scenario(DEFAULT, [f"components.monitor.parameters.margin={MARGIN}"]),
-                     fmu_dir).run(seed=1)
+    builtin = System(load_scenario(DEFAULT, [
+        f"components.monitor.parameters.margin={MARGIN}",
+        f"components.monitor.parameters.force_set_traction={TRACTION_SET_POINT}"]),
+        fmu_dir).run(seed=1)
     assert builtin.summary["status"] == "ok", f"built-in monitor: {builtin.summary['error']}"
     assert third.summary["status"] == "ok", f"third-party monitor: {third.summary['error']}"
     assert third.columns == builtin.columns

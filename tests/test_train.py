@@ -199,9 +199,9 @@ def test_monitor_rejects_a_step_that_skips_samples(study: tuple[tr.TrainResult, 
 
 def test_threshold_predictor_is_the_default() -> None:
     monitor = Monitor()
-    monitor.tether_force_set, monitor.tether_force_kite = 1000.0, 1150.0
+    monitor.tether_force_kite, monitor.flight_mode = 1800.0, 1  # in traction
     monitor.initialize()
-    assert monitor.upset_score == pytest.approx(1150.0 / 1100.0 - 1.0) and monitor.upset_flag
+    assert monitor.upset_score == pytest.approx(1800.0 / 1760.0 - 1.0) and monitor.upset_flag
 
 
 def test_final_fit_memory_is_checked_before_any_work(tmp_path: Path) -> None:

@@ -94,6 +94,9 @@ REEL_SPEED_MAX = 20.0  # m/s, fastest reel-out
 # --- flight modes (the controller's state machine, ``flight_mode`` output) -------------
 
 LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
+FIGURE_OF_EIGHT_MODES = (TRACTION, TO_RETRACTION, TO_TRACTION)
+"""Modes flown on the (rotated) figure of eight: traction and the transitions, where the
+threshold predictor watches F_t."""
 FLIGHT_MODES = {LAUNCH: "launch", TRACTION: "traction",
                 TO_RETRACTION: "transition to retraction", RETRACTION: "retraction",
                 TO_TRACTION: "transition to traction"}

@@ -30,7 +30,10 @@ Cascade, outer to inner, each loop several times faster than the one around it:
 
 Avoidance (paper step C): while ``upset_flag`` is set, F_set drops to
 ``force_set_avoidance``; it returns to the phase's set point once the flag is
-clear and the ground tension is at or below ``avoidance_exit_force``.
+clear and F_t, the tether force at the aircraft, is at or below
+``avoidance_exit_force`` (the paper's c x 10 N, c = 1.2), or once the retraction
+has begun (its own low set point unloads the tether; holding 10 N there would
+reel out instead of in).
 
 A step is one compiled call, :func:`advance`, on float64 arrays allocated
 once: the parameters (packed by ``initialize``), the state (:class:`State`)
@@ -167,8 +170,8 @@ class PumpingCycleController(Ports):
                   minimum=0.0, maximum=1e5),
         Parameter("force_set_bandwidth", 0.5, "rad/s", "set-point filter between phases",
                   minimum=1e-3, maximum=1e12),
-        Parameter("avoidance_exit_force", 60.0, "N", "the avoidance ends once the flag is "
-                  "clear and the ground tension is at or below this",
+        Parameter("avoidance_exit_force", 12.0, "N", "the avoidance ends once the flag is "
+                  "clear and F_t at the aircraft is at or below this (paper: 1.2 x 10 N)",
                   minimum=0.0, maximum=1e5),
         Parameter("avoidance_bandwidth", 4.0, "rad/s", "set-point filter of the avoidance drop",
                   minimum=1e-3, maximum=1e12),
@@ -456,12 +459,13 @@ def rotation_progress(params: np.ndarray, state: np.ndarray) -> float:
 @njit(cache=True)
 def set_point(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, h: float) -> None:
     """Shaped tether-force set point of the phase, or of the avoidance manoeuvre."""
+    mode = state[State.mode]
     if inputs[Input.upset_flag] != 0.0:
         state[State.avoiding] = 1.0
-    elif state[State.avoiding] != 0.0 \
-            and inputs[Input.tether_force_ground] <= params[Param.avoidance_exit_force]:
+    elif state[State.avoiding] != 0.0 and (
+            inputs[Input.tether_force_kite] <= params[Param.avoidance_exit_force]
+            or mode == RETRACTION):  # the retraction unloads the tether by itself
         state[State.avoiding] = 0.0
-    mode = state[State.mode]
     bandwidth = params[Param.force_set_bandwidth]
     if state[State.avoiding] != 0.0:
         target, bandwidth = params[Param.force_set_avoidance], params[Param.avoidance_bandwidth]

@@ -1,12 +1,15 @@
 """Upset predictor of the ``monitor`` role: threshold rule or trained SVM (paper step B).
 
-``model_path`` empty (default): the paper's threshold predictor. The score is
-the tether force at the aircraft F_t relative to the raised set point minus one,
-F_t / (F_ref (1 + q)) - 1 with F_ref = max(F_set, ``force_reference``); the
-flag is set while the score is positive. With ``force_reference`` at the
-traction set point this is the paper's F_t > F_t,set + q in every phase (the
-lowered set point of the avoidance manoeuvre or of the retraction does not
-lower the threshold).
+``model_path`` empty (default): the paper's threshold predictor F_t > (1 + q)
+F_set,traction, with F_t the tether force at the aircraft and F_set,traction
+the traction set point (``force_set_traction``, the controller's own default
+1600 N: keep the two in step). The score is F_t / ((1 + q) F_set,traction) - 1
+and the flag is set while it is positive. It watches the figure-of-eight
+phases only (flight modes 1 traction, 2 and 4 the transitions, where the
+paper's ruptures happen); in launch and retraction the score is -1 and the
+flag clear. It refers to the traction set point, not the current one, so the
+lowered set point of the avoidance manoeuvre (10 N, which the hanging tether
+alone exceeds) or of the retraction cannot hold the flag.
 
 ``model_path`` set: the SVM predictor of a model file written by
 ``analysis/train.py`` (read by :mod:`.svm`, numpy only). The monitor keeps
@@ -46,12 +49,13 @@ from numba import njit
 
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
+from ..common.vehicle import FIGURE_OF_EIGHT_MODES
 from .features import base_names, signal_features
 from .svm import INPUT_SIGNALS, WIND_SIGNALS, SvmModel, load_model, wind_w
 
 _GRID_TOL = 1e-6  # a time is on the sample grid when |t f_s - round(t f_s)| is below this
 # Positions in the role arrays (contract order, tests/test_monitor.py checks them).
-IN_WIND, IN_DIRECTION, IN_FORCE, IN_FORCE_SET = 0, 3, 5, 8
+IN_WIND, IN_DIRECTION, IN_FORCE, IN_FORCE_SET, IN_MODE = 0, 3, 5, 8, 9
 OUT_FLAG, OUT_SCORE = 0, 1
 MARGIN, REFERENCE = range(2)  # the settings array
 
@@ -65,9 +69,9 @@ class Monitor(Ports):
                   "(threshold predictor)", minimum=0.0, maximum=100.0),
         Parameter("model_path", "", "", "SVM model file (model.json written by kiteguard "
                   "train); empty: threshold predictor", "String", is_file=True),
-        Parameter("force_reference", 0.0, "N", "the threshold refers to max(F_set, this): the "
-                  "traction set point gives the paper's F_t,set + q in every flight phase "
-                  "(0: the current set point)", minimum=0.0, maximum=1e6),
+        Parameter("force_set_traction", 1600.0, "N", "the traction set point F_set,traction "
+                  "the threshold (1 + q) F_set,traction refers to (the controller's "
+                  "force_set_traction)", minimum=1e-6, maximum=1e6),
     )
 
     def __init__(self) -> None:
@@ -77,7 +81,7 @@ class Monitor(Ports):
         self._svm: SvmModel | None = None
 
     def initialize(self) -> None:
-        self._settings = np.array([self.margin, self.force_reference], dtype=float)
+        self._settings = np.array([self.margin, self.force_set_traction], dtype=float)
         if not self.model_path:
             self._svm = None
             _threshold(self.inputs, self.outputs, self._settings)
@@ -156,8 +160,9 @@ class Monitor(Ports):
 
 @njit(cache=True)
 def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray) -> None:
-    """Threshold predictor: score F_t / ((1 + q) max(F_set, F_ref)) - 1, flag while positive."""
-    threshold = (1.0 + settings[MARGIN]) * max(inputs[IN_FORCE_SET], settings[REFERENCE])
-    score = inputs[IN_FORCE] / max(threshold, 1e-9) - 1.0
+    """Threshold predictor: score F_t / ((1 + q) F_set,traction) - 1, flag while positive."""
+    score = -1.0
+    if round(inputs[IN_MODE]) in FIGURE_OF_EIGHT_MODES:
+        score = inputs[IN_FORCE] / ((1.0 + settings[MARGIN]) * settings[REFERENCE]) - 1.0
     outputs[OUT_SCORE] = score
     outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
