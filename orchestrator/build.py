@@ -7,6 +7,14 @@ only share a bundled module when its source is identical, and an FMU built
 from other sources can never pick up this version's code (or the installed
 ``kiteguard``) by accident.
 
+pythonfmu's binary needs libpython already in the process, so in each FMU it
+sits behind kiteguard's loader (``orchestrator/fmu_loader.c``, compiled at
+install): ``binaries/linux64/<model>.so`` is the loader, pythonfmu's binary is
+``binaries/linux64/libpythonfmu-export.so`` next to it, and
+``resources/kiteguard_python.txt`` names the building interpreter (its
+executable and shared libpython), which the loader starts in hosts without
+Python.
+
 Builds are cached: an output folder holds ``build-stamp.json`` with the
 source hash, and nothing is rebuilt while the hash matches.
 """
@@ -14,12 +22,15 @@ source hash, and nothing is rebuilt while the hash matches.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
+import zipfile
 from pathlib import Path
 
 import pythonfmu
@@ -31,6 +42,9 @@ from .registry import builtin_slave_class, roles
 
 SOURCE_DIR = Path(fmus_package.__file__).resolve().parent
 STAMP = "build-stamp.json"
+PLATFORM = "linux64"  # the loader's platform (pythonfmu's win64 binary is left as it is)
+PYTHONFMU_BINARY = "libpythonfmu-export.so"  # its name next to the loader (fmu_loader.c)
+PYTHON_CONFIG = "kiteguard_python.txt"  # in resources/, read by the loader
 
 
 def cache_dir() -> Path:
@@ -51,10 +65,37 @@ def default_fmu_dir() -> Path:
     return cache_dir() / "fmus"
 
 
+def loader_binary() -> Path:
+    """The compiled FMU loader (``orchestrator/fmu_loader.c``, built by ``pip install``)."""
+    spec = importlib.util.find_spec("kiteguard.orchestrator._fmu_loader")
+    if spec is None or spec.origin is None:
+        raise FileNotFoundError("kiteguard's FMU loader is not compiled: reinstall kiteguard "
+                                "(pip install needs a C compiler)")
+    return Path(spec.origin)
+
+
+def python_config() -> str:
+    """``resources/kiteguard_python.txt``: the interpreter the loader starts in C hosts.
+
+    ``executable`` (``sys.executable``: its prefix, venv and site-packages are the FMU's
+    environment) and ``libpython``, the shared library with that interpreter's C API; a
+    Python without one gives FMUs that run in Python hosts only.
+    """
+    lines = [f"executable {sys.executable}"]
+    library = Path(sysconfig.get_config_var("LIBDIR") or "") / (
+        sysconfig.get_config_var("INSTSONAME") or "")
+    if ".so" in library.name and library.is_file():
+        lines.append(f"libpython {library}")
+    return "\n".join(lines) + "\n"
+
+
 def source_hash(source_dir: Path = SOURCE_DIR) -> str:
-    """Hash of the component sources, this builder and pythonfmu's version (12 hex digits)."""
+    """Hash of the component sources, this builder, the loader, the interpreter it names
+    and pythonfmu's version (12 hex digits)."""
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     digest.update(Path(__file__).read_bytes())
+    digest.update(loader_binary().read_bytes())
+    digest.update(python_config().encode())
     files = sorted(p for p in source_dir.rglob("*") if p.is_file()
                    and p.suffix in (".py", ".json") and "__pycache__" not in p.parts)
     for path in files:
@@ -141,8 +182,27 @@ def _build_one(role: str, package: Path, digest: str, dest: Path) -> None:
     sys.path.insert(0, str(package.parent))
     built = FmuBuilder.build_FMU(script, dest=dest.parent, project_files=[package],
                                  needsExecutionTool="false")
+    _add_loader(built, dest)
     if built != dest:
-        built.replace(dest)
+        built.unlink()
+
+
+def _add_loader(built: Path, dest: Path) -> None:
+    """Write ``dest``: the FMU ``built`` with the loader in front of pythonfmu's binary."""
+    binary = f"binaries/{PLATFORM}/{built.stem}.so"
+    scratch = dest.with_name(f".{dest.name}.tmp")
+    with zipfile.ZipFile(built) as src, zipfile.ZipFile(scratch, "w",
+                                                        zipfile.ZIP_DEFLATED) as out:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == binary:
+                item.filename = f"binaries/{PLATFORM}/{PYTHONFMU_BINARY}"
+            out.writestr(item, data)
+        loader = zipfile.ZipInfo(binary, src.getinfo(binary).date_time)
+        loader.external_attr = 0o755 << 16
+        out.writestr(loader, loader_binary().read_bytes(), zipfile.ZIP_DEFLATED)
+        out.writestr(f"resources/{PYTHON_CONFIG}", python_config(), zipfile.ZIP_DEFLATED)
+    scratch.replace(dest)
 
 
 if __name__ == "__main__":

@@ -74,9 +74,16 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
                       modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=instance_name)
     live = LiveFMU(md, folder, slave)
+    # FMI messages are printf formats with arguments, which a ctypes callback cannot read:
+    # fmpy's C proxy formats them first (one proxy per process: the last FMU's logger gets
+    # every message). pythonfmu passes its text as the format itself, so a '%' in it must
+    # not be formatted: no proxy there; the built-in FMUs' loader doubles each '%'.
+    tool = md.generationTool or ""
+    loader = tool.startswith("kiteguard (PythonFMU")
 
     def logger(env, name, status, category, message):  # noqa: ANN001 (C callback)
-        live.messages.append(message.decode("utf-8", "replace") if message else "")
+        text = message.decode("utf-8", "replace") if message else ""
+        live.messages.append(text.replace("%%", "%") if loader else text)
         live.errors += status >= _FMI_ERROR
         del live.messages[:-_MAX_MESSAGES]
 
@@ -84,10 +91,7 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_LIBC.calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_LIBC.free)
-    if not (md.generationTool or "").startswith("PythonFMU"):
-        # FMI messages are printf formats with arguments, which a ctypes callback cannot
-        # read: fmpy's C proxy formats them first. pythonfmu passes its text as the
-        # format itself, so a '%' in it must not be formatted: no proxy there.
+    if "PythonFMU" not in tool:
         addLoggerProxy(ctypes.byref(callbacks))
     live.callbacks = callbacks  # the FMU keeps a pointer: keep it alive with the instance
     slave.instantiate(callbacks=callbacks, loggingOn=True)

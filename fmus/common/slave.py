@@ -167,6 +167,8 @@ class RoleSlave(Fmi2Slave):
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
         """Model description with ``UnitDefinitions`` and a unit on every Real."""
         root = super().to_xml(model_options or {})
+        # The binary is kiteguard's loader in front of pythonfmu's (orchestrator/build.py).
+        root.set("generationTool", f"kiteguard ({root.get('generationTool')})")
         unit_defs = Element("UnitDefinitions")
         for unit in sorted(set(self._units.values())):
             node = Element("Unit", {"name": unit})
