@@ -69,7 +69,7 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     if key in _LIVE:
         return _LIVE[key]
     md = read_model_description(str(path), validate=False)
-    folder = _extracted(path)
+    folder = extracted(path)
     slave = FMU2Slave(guid=md.guid, unzipDirectory=folder,
                       modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=instance_name)
@@ -99,7 +99,7 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     return live
 
 
-def _extracted(path: Path) -> str:
+def extracted(path: Path) -> str:
     """The FMU's extraction folder in the cache, extracted first if it is not there."""
     from .build import cache_dir
 

@@ -32,6 +32,14 @@ Avoidance (paper step C): while ``upset_flag`` is set, F_set drops to
 ``force_set_avoidance``; it returns to the phase's set point once the flag is
 clear and the ground tension is at or below ``avoidance_exit_force``.
 
+Inputs that do not describe an aircraft in flight (speed or distance from the
+ground station below ``FLYING_SPEED``/``FLYING_DISTANCE``: inputs at their
+start values or zero, as a master that steps the controller before the plant
+has published gives them) leave the controller where it is: the step changes
+no state and the outputs hold their last values (at the start: neutral
+surfaces, the retraction set point's winch torque), and the initial mode is
+entered at the first step in flight.
+
 A step is one compiled call, :func:`advance`, on float64 arrays allocated
 once: the parameters (packed by ``initialize``), the state (:class:`State`)
 and the role's inputs and outputs.
@@ -88,6 +96,8 @@ from .winch import torque
 LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
 TRIGGER_POINTS = (0.5 * math.pi, 1.5 * math.pi)
 DEG = math.pi / 180.0
+FLYING_SPEED = 0.1  # m/s: below it the velocity input has no direction to steer
+FLYING_DISTANCE = 0.1  # m: below it the position input has no direction from the ground
 
 
 class State(IntEnum):
@@ -311,6 +321,9 @@ def reset(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np
 def advance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np.ndarray,
             h: float) -> None:
     """One step h of the whole cascade: read ``inputs``, advance ``state``, write ``outputs``."""
+    if norm(load(inputs, Input.velocity_O_x)) < FLYING_SPEED or \
+            norm(load(inputs, Input.position_O_x)) < FLYING_DISTANCE:
+        return  # not in flight: hold (module docstring)
     if state[State.started] == 0.0:  # enter the initial mode with the plant's first outputs
         state[State.started] = 1.0
         enter(params, inputs, state, state[State.mode])
