@@ -36,7 +36,7 @@ def test_fmu_declares_role_variables_with_units(fmu_dir: Path, role: str) -> Non
         if v.type == "Real":
             assert v.unit == spec["unit"] and v.unit in units
         if v.causality == "output":
-            assert v.initial == "exact" and v.start is not None
+            assert v.initial == "approx" and v.start is not None
     for v in md.modelVariables:
         if v.type == "Real":
             assert v.unit in units, f"{role}.{v.name} has no declared unit"

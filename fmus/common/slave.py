@@ -10,13 +10,20 @@ The model interface (duck-typed, see ``fmus/*/model.py``):
 parameters and initial inputs are set, ``step(t, h)`` to advance from ``t``
 to ``t + h``. Errors are raised as exceptions; the slave turns them into an
 FMI error status and a logger message.
+
+Outputs are ``initial="approx"``: their start value is what they hold before
+initialisation (kiteguard's master starts its bus from it), and read in
+initialisation mode they are calculated by ``initialize()`` from the
+parameters and inputs set so far, as a master that iterates the initial
+values (libcosim) needs; ``fmi2ExitInitializationMode`` initialises once more
+if anything was set since.
 """
 
 from __future__ import annotations
 
 from operator import attrgetter
 from typing import Any
-from xml.etree.ElementTree import Element
+from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
 from pythonfmu import Fmi2Slave
@@ -45,6 +52,8 @@ class RoleSlave(Fmi2Slave):
         self.version = contract["version"]
         self.model = self.model_class()
         self._failure = ""  # why initialisation failed, if it did
+        self._initializing = False  # in initialisation mode
+        self._stale = False  # set in initialisation mode since the model last initialised
         self._units: dict[str, str] = {}
         self._name_type: dict[int, tuple[str, str]] = {}  # value reference -> (name, type)
         self._getters: dict[tuple[int, ...], Any] = {}
@@ -64,7 +73,7 @@ class RoleSlave(Fmi2Slave):
             "getter": lambda: getattr(model, name),
         }
         if causality == "output":
-            kwargs["initial"] = Fmi2Initial.exact
+            kwargs["initial"] = Fmi2Initial.approx
         else:
             kwargs["setter"] = lambda value: setattr(model, name, value)
         if causality == "parameter":
@@ -81,6 +90,8 @@ class RoleSlave(Fmi2Slave):
     # list of outputs (or of inputs) is one indexed copy of the model's array; anything
     # else (parameters) goes through the attributes.
     def _get(self, vrs: list[int], type_: str) -> list[Any]:
+        if self._stale:
+            self._initialize()
         key = tuple(vrs)
         getter = self._getters.get(key)
         if getter is None:
@@ -95,6 +106,7 @@ class RoleSlave(Fmi2Slave):
         return list(values) if len(vrs) != 1 else [values]
 
     def _set(self, vrs: list[int], values: list[Any], type_: str) -> None:
+        self._stale = self._initializing
         key = tuple(vrs)
         setter = self._setters.get(key)
         if setter is None:
@@ -141,17 +153,28 @@ class RoleSlave(Fmi2Slave):
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
         self._set(vrs, values, "Boolean")
 
-    # No exception may reach pythonfmu 0.7.0: after one it releases the slave's class
-    # and instance but keeps the pointers, so any later call or reset on this FMU
-    # corrupts the interpreter's memory. Errors are logged with status error instead;
-    # a failed initialisation also makes every later step fail.
-    def exit_initialization_mode(self) -> None:
+    # Model errors are logged with status error, which the FMU's loader turns into
+    # fmi2Error (an exception reaching pythonfmu 0.7.0 would cost the instance, see
+    # orchestrator/fmu_loader.c); a failed initialisation also makes every later step fail.
+    def enter_initialization_mode(self) -> None:
+        self._initializing = self._stale = True
+
+    def _initialize(self) -> None:
+        """The model's ``initialize()`` on the parameters and inputs set so far."""
+        self._stale = False
         self._failure = ""
         try:
             self.model.initialize()
         except Exception as exc:
             self._failure = f"{self.role}: initialization failed: {exc}"
             self.log(self._failure, Fmi2Status.error)
+
+    def exit_initialization_mode(self) -> None:
+        if self._stale:
+            self._initialize()
+        elif self._failure:
+            self.log(self._failure, Fmi2Status.error)
+        self._initializing = False
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._failure:
@@ -177,6 +200,12 @@ class RoleSlave(Fmi2Slave):
         children = list(root)
         cosim = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
         root.insert(cosim + 1, unit_defs)
+        structure = root.find("ModelStructure")
+        outputs = structure.find("Outputs")
+        if outputs is not None:  # the approx outputs are the unknowns of initialisation
+            initial = SubElement(structure, "InitialUnknowns")
+            for unknown in outputs:
+                initial.append(Element("Unknown", {"index": unknown.get("index")}))
         bounds = {p.name: p for p in self.model_class.PARAMETERS}
         for sv in root.iter("ScalarVariable"):
             real = sv.find("Real")
