@@ -34,6 +34,8 @@ from fmpy.fmi2 import (
 )
 from fmpy.logging import addLoggerProxy
 
+from kiteguard.fmus.common.slave import LOADER_MARK
+
 _LIBC = ctypes.CDLL(None)
 _LIBC.calloc.restype = c_void_p
 _LIBC.calloc.argtypes = [c_size_t, c_size_t]
@@ -79,7 +81,7 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     # every message). pythonfmu passes its text as the format itself, so a '%' in it must
     # not be formatted: no proxy there; the built-in FMUs' loader doubles each '%'.
     tool = md.generationTool or ""
-    loader = tool.startswith("kiteguard (PythonFMU")
+    loader = tool.endswith(LOADER_MARK)
 
     def logger(env, name, status, category, message):  # noqa: ANN001 (C callback)
         text = message.decode("utf-8", "replace") if message else ""

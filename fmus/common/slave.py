@@ -34,6 +34,7 @@ from .roles import load_role
 from .units import BASE_UNITS
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+LOADER_MARK = "behind kiteguard's loader"  # ends generationTool (orchestrator/fmu_cache.py)
 
 
 class RoleSlave(Fmi2Slave):
@@ -191,7 +192,7 @@ class RoleSlave(Fmi2Slave):
         """Model description with ``UnitDefinitions`` and a unit on every Real."""
         root = super().to_xml(model_options or {})
         # The binary is kiteguard's loader in front of pythonfmu's (orchestrator/build.py).
-        root.set("generationTool", f"kiteguard ({root.get('generationTool')})")
+        root.set("generationTool", f"{root.get('generationTool')} {LOADER_MARK}")
         unit_defs = Element("UnitDefinitions")
         for unit in sorted(set(self._units.values())):
             node = Element("Unit", {"name": unit})
