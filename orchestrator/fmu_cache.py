@@ -1,10 +1,9 @@
 """FMUs extracted and instantiated once per process, reused across runs.
 
-pythonfmu FMUs cannot safely be instantiated twice in one process (a
-second ``fmi2Instantiate`` of the same binary hangs or crashes), and
-extracting an archive per run would dominate short runs. So each FMU file
-gets one live instance, which every :class:`System` that uses it shares; a
-run starts with ``fmi2Reset`` when the instance has run before.
+Extracting an archive and instantiating its Python slave per run would
+dominate short runs. So each FMU file gets one live instance, which every
+:class:`System` that uses it shares; a run starts with ``fmi2Reset`` when
+the instance has run before.
 
 An FMU is extracted to ``<cache_dir()>/extracted/<content hash>``, the same
 folder in every process, so the models' compiled numba kernels, cached next
