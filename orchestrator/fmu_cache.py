@@ -1,10 +1,9 @@
 """FMUs extracted and instantiated once per process, reused across runs.
 
-pythonfmu FMUs cannot safely be instantiated twice in one process (a
-second ``fmi2Instantiate`` of the same binary hangs or crashes), and
-extracting an archive per run would dominate short runs. So each FMU file
-gets one live instance, which every :class:`System` that uses it shares; a
-run starts with ``fmi2Reset`` when the instance has run before.
+Extracting an archive and instantiating its Python slave per run would
+dominate short runs. So each FMU file gets one live instance, which every
+:class:`System` that uses it shares; a run starts with ``fmi2Reset`` when
+the instance has run before.
 
 An FMU is extracted to ``<cache_dir()>/extracted/<content hash>``, the same
 folder in every process, so the models' compiled numba kernels, cached next
@@ -33,6 +32,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 from fmpy.logging import addLoggerProxy
+
+from kiteguard.fmus.common.slave import LOADER_MARK
 
 _LIBC = ctypes.CDLL(None)
 _LIBC.calloc.restype = c_void_p
@@ -69,14 +70,21 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     if key in _LIVE:
         return _LIVE[key]
     md = read_model_description(str(path), validate=False)
-    folder = _extracted(path)
+    folder = extracted(path)
     slave = FMU2Slave(guid=md.guid, unzipDirectory=folder,
                       modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=instance_name)
     live = LiveFMU(md, folder, slave)
+    # FMI messages are printf formats with arguments, which a ctypes callback cannot read:
+    # fmpy's C proxy formats them first (one proxy per process: the last FMU's logger gets
+    # every message). pythonfmu passes its text as the format itself, so a '%' in it must
+    # not be formatted: no proxy there; the built-in FMUs' loader doubles each '%'.
+    tool = md.generationTool or ""
+    loader = tool.endswith(LOADER_MARK)
 
     def logger(env, name, status, category, message):  # noqa: ANN001 (C callback)
-        live.messages.append(message.decode("utf-8", "replace") if message else "")
+        text = message.decode("utf-8", "replace") if message else ""
+        live.messages.append(text.replace("%%", "%") if loader else text)
         live.errors += status >= _FMI_ERROR
         del live.messages[:-_MAX_MESSAGES]
 
@@ -84,10 +92,7 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_LIBC.calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_LIBC.free)
-    if not (md.generationTool or "").startswith("PythonFMU"):
-        # FMI messages are printf formats with arguments, which a ctypes callback cannot
-        # read: fmpy's C proxy formats them first. pythonfmu passes its text as the
-        # format itself, so a '%' in it must not be formatted: no proxy there.
+    if "PythonFMU" not in tool:
         addLoggerProxy(ctypes.byref(callbacks))
     live.callbacks = callbacks  # the FMU keeps a pointer: keep it alive with the instance
     slave.instantiate(callbacks=callbacks, loggingOn=True)
@@ -95,7 +100,7 @@ def live_fmu(path: Path, instance_name: str) -> LiveFMU:
     return live
 
 
-def _extracted(path: Path) -> str:
+def extracted(path: Path) -> str:
     """The FMU's extraction folder in the cache, extracted first if it is not there."""
     from .build import cache_dir
 
