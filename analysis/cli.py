@@ -1,4 +1,4 @@
-"""The ``kiteguard`` command line: build, check, run, export-ssp, ss, mc, train, report.
+"""The ``kiteguard`` command line: build, check, run, export-ssp, ss, mc, train, evaluate, report.
 
 It sits above both the master (:mod:`kiteguard.orchestrator`) and the analysis, so
 neither imports the other's front end: one table of handlers, one mapping from the
@@ -170,6 +170,30 @@ def _parser() -> argparse.ArgumentParser:
                                    "point, reel speed and power, flight mode.")
     p.add_argument("run_dir", type=Path)
 
+    p = sub.add_parser("evaluate", help="fly predictors in the loop against a test study (step C)",
+                       description="Replay every rupture of TEST_STUDY (a subset simulation "
+                                   "of a scenario, independent of the training study) with each "
+                                   "predictor and the avoidance in the loop, and fly nominal "
+                                   "cycles without and with it: misses, false alarms, their "
+                                   "energy; writes DIR/detection.json and detection.md.")
+    p.add_argument("test_study", type=Path, help="folder of a finished 'kiteguard ss' study")
+    p.add_argument("--out", type=Path, required=True, help="evaluation directory")
+    p.add_argument("--predictor", action="append", default=None, metavar="SPEC",
+                   help="none, threshold:Q (F_t > (1 + Q) F_set,traction) or svm:MODEL_DIR; "
+                        "repeat for several (default: the paper's threshold:0.08 ... 0.16)")
+    p.add_argument("--fp-seeds", type=int, default=200,
+                   help="nominal cycles flown for the false alarms (default 200; the paper 2e4)")
+    p.add_argument("--first-seed", type=int, default=1_000_000,
+                   help="first seed of the nominal cycles (default 1000000)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None,
+                       help="local worker processes (default: all cores)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="Dask scheduler address, e.g. tcp://host:8786")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the evaluation in --out without re-running recorded runs")
+    _fmu_dir_arg(p)
+
     p = sub.add_parser("train", help="train the SVM upset predictor on result CSVs",
                        description="Segment every result CSV under STUDY_DIR, select features "
                                    "by 10-fold CV MCC, fit the Nystroem RBF SVM and write "
@@ -293,9 +317,21 @@ def _mc(args: argparse.Namespace) -> int:
     return 1 if stats["errors"]["over_limit"] else 0
 
 
+def _evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import PAPER_MARGINS, evaluate, markdown
+
+    specs = args.predictor or [f"threshold:{q}" for q in PAPER_MARGINS]
+    rows = evaluate(args.test_study, args.out, specs, args.fp_seeds, args.first_seed,
+                    args.workers, args.scheduler, args.resume,
+                    str(args.fmu_dir) if args.fmu_dir else None, progress=True)
+    print(markdown(rows), end="")
+    print(f"written: {args.out / 'detection.json'}, {args.out / 'detection.md'}")
+    return 0
+
+
 HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
     "build": _build, "check": _check, "run": _run, "export-ssp": _export_ssp,
-    "report": _report, "train": _train, "ss": _ss, "mc": _mc,
+    "report": _report, "train": _train, "ss": _ss, "mc": _mc, "evaluate": _evaluate,
 }
 
 

@@ -37,6 +37,8 @@ Definitions (``t_i`` the logged times, all quantities SI):
   half-open span (the end sample is the next cycle's first traction row); the phase
   durations hold each row's flight mode until the next row, so they add up to
   ``duration_s``.
+- ``alarm``, ``first_alarm_time_s``: a monitor's ``upset_flag`` was logged set (the
+  predictor in the loop raised an alarm), and when first.
 - ``crashed``: the run stopped with a ground-contact error (the aircraft's ``fmi2DoStep``
   returned ``fmi2Discard``, or the FMU says "below the ground"), or a logged altitude
   ``-position_O_z`` is at or below 0 m.
@@ -118,6 +120,11 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
         out["max_tether_force_N"] = _max(force)
     if ground is not None:
         out["max_ground_force_N"] = _max(ground)
+    flag = get("upset_flag")
+    if flag is not None:
+        raised = np.flatnonzero(flag > 0.5)
+        out["alarm"] = bool(raised.size)
+        out["first_alarm_time_s"] = float(t[raised[0]]) if raised.size else None
     for key, values, reduce in (("min_airspeed_m_s", get("airspeed"), _min),
                                 ("alpha_min_rad", get("alpha"), _min),
                                 ("alpha_max_rad", get("alpha"), _max),

@@ -1,0 +1,281 @@
+"""Step C: predictors flown in the loop, their misses and false alarms by re-simulation.
+
+A *predictor* is a monitor component whose ``upset_flag`` drives the controller's
+avoidance manoeuvre (paper Sec. "Upset condition avoidance"): ``none`` (no monitor),
+``threshold:Q`` (the paper's F_t > (1 + Q) F_set,traction) or ``svm:MODEL`` (a model
+file of ``kiteguard train``). Each is judged on the same system, the scenario and
+overrides of an independent test study (a subset simulation with its own seed, never
+used in training, as the paper insists):
+
+- **Misses.** Every rupture of the test study (a record with status ok and g at or
+  above its threshold) is flown again from its theta with the predictor in the loop.
+  A rupture (or a crash) that still happens is a miss (FN), one avoided a TP. The same
+  theta without a predictor is flown too: it must give the study's g again, bit for bit.
+  Pr(not prevented | rupture) = n_FN / (n_FN + n_TP).
+- **False alarms.** Nominal cycles (seeds ``first_seed`` ...) are flown without and
+  with the predictor. A seed whose cycle ruptures without a predictor is not a trial;
+  in the others, an alarm is a false positive. Pr(FP) = n_FP / trials, and each false
+  alarm's energy cost is the baseline cycle's energy minus the cycle's with the
+  predictor; over the baseline cycle time that is our counterpart of the paper's P_em.
+- For threshold predictors Pr(FP) also follows from Eq. (pr_false_pos) with the CDF of
+  the baseline cycles' peak ratio F_t / F_set,traction: 1 - F((1 + q)) - p_f. Before its
+  first alarm a threshold predictor changes nothing, so the two agree up to the runs in
+  which the first alarm comes only after a rupture.
+
+Every (predictor, part) has its own journal under ``out/<predictor>/{fn,fp}`` (the one
+resumable runner: kill-safe, ``resume`` continues, local or Dask workers), and the
+result is ``out/detection.json`` and ``out/detection.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .runner import (
+    MAX_ERROR_FRACTION,
+    Journal,
+    StudyError,
+    error_report,
+    open_executor,
+    run_ensemble,
+    write_json,
+)
+from .subset import CRASH, OK, Sample
+
+MONITOR = "components.monitor."
+PAPER_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
+"""The paper's threshold predictors F_t,set + 8 .. 16 %."""
+
+
+@dataclass(frozen=True)
+class Predictor:
+    """A predictor: its name, and the scenario overrides that fly it in the loop."""
+
+    name: str
+    overrides: tuple[str, ...] = ()
+    margin: float | None = None  # threshold predictors: q
+
+    @property
+    def slug(self) -> str:
+        """Folder name of its journals."""
+        return "".join(c if c.isalnum() or c in "._-" else "_" for c in self.name)
+
+
+def parse_predictor(spec: str, force_set_traction: float) -> Predictor:
+    """``none``, ``threshold:Q`` (Q a fraction: 0.08) or ``svm:MODEL`` (model.json or folder)."""
+    kind, _, arg = spec.partition(":")
+    if kind == "none" and not arg:
+        return Predictor("none")
+    monitor = (f"{MONITOR}fmu=builtin:monitor",)
+    if kind == "threshold":
+        try:
+            q = float(arg)
+        except ValueError:
+            raise StudyError(f"predictor {spec!r}: the margin must be a number, e.g. "
+                             "threshold:0.08") from None
+        return Predictor(f"threshold+{100 * q:g}%", monitor + (
+            f"{MONITOR}parameters.margin={q!r}",
+            f"{MONITOR}parameters.force_set_traction={force_set_traction!r}"), q)
+    if kind == "svm":
+        path = Path(arg)
+        path = path / "model.json" if path.is_dir() else path
+        if not path.is_file():
+            raise StudyError(f"predictor {spec!r}: no model file {path}")
+        return Predictor(f"svm-{path.resolve().parent.name}", monitor + (
+            f"{MONITOR}parameters.model_path={json.dumps(str(path.resolve()))}",))
+    raise StudyError(f"predictor {spec!r}: expected none, threshold:Q or svm:MODEL")
+
+
+def test_ruptures(study: Path) -> tuple[dict[str, Any], list[tuple[int, np.ndarray]]]:
+    """The test study's summary and its ruptures: (id, u) of the ok records with g >= threshold."""
+    summary_path = study / "summary.json"
+    if not summary_path.is_file():
+        raise StudyError(f"{study}: no summary.json (not a finished subset simulation)")
+    summary = json.loads(summary_path.read_text())
+    if (summary.get("problem") or {}).get("kind") != "scenario":
+        raise StudyError(f"{study}: not a study of a scenario")
+    threshold = float(summary["threshold"])
+    ruptures = []
+    for line in (study / "records.jsonl").read_text().splitlines():
+        r = json.loads(line)
+        if r["status"] == OK and r["g"] is not None and r["g"] >= threshold:
+            u = np.load(study / "theta" / f"b{r['batch']:06d}.npy")[r["row"]]
+            ruptures.append((int(r["id"]), u))
+    return summary, ruptures
+
+
+def _cycle(run: dict[str, Any] | None) -> dict[str, Any]:
+    """The first completed cycle of a run summary ({} if there is none)."""
+    cycles = (run or {}).get("cycles") or []
+    return cycles[0] if cycles else {}
+
+
+def _fly(journal_dir: Path, settings: dict[str, Any], model: Any,
+         items: list[tuple[int, Sample, dict[str, Any]]], workers: int | None,
+         scheduler: str | None, resume: bool, progress: str | None) -> dict[int, dict[str, Any]]:
+    """Records by id of ``items`` flown by ``model``, through a resumable journal."""
+    journal = Journal(journal_dir, settings, resume)
+    bar = None
+    try:
+        todo = [key for key, _, _ in items if key not in journal.done]
+        if progress is not None:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(items), initial=len(items) - len(todo), desc=progress,
+                       unit="run")
+        if todo:
+            with open_executor(model, workers, scheduler) as executor:
+                run_ensemble(journal, executor, items,
+                             None if bar is None else (lambda i, o: bar.update()))
+    finally:
+        journal.close()
+        if bar is not None:
+            bar.close()
+    return {int(r["id"]): r for r in journal.records()}
+
+
+def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
+             fp_seeds: int = 200, first_seed: int = 1_000_000, workers: int | None = None,
+             scheduler: str | None = None, resume: bool = False, fmu_dir: str | None = None,
+             progress: bool = False,
+             max_error_fraction: float = MAX_ERROR_FRACTION) -> list[dict[str, Any]]:
+    """Fly ``predictors`` (specs of :func:`parse_predictor`) against the test ``study``.
+
+    Writes ``out/detection.json`` (one row per predictor, "none" first) and
+    ``out/detection.md``; returns the rows.
+    """
+    from kiteguard.fmus.controller.model import PumpingCycleController
+    from kiteguard.orchestrator.scenario import load_scenario
+
+    from .executors import AWEModel
+
+    study, out = Path(study), Path(out)
+    summary, ruptures = test_ruptures(study)
+    problem = summary["problem"]
+    scenario, overrides = problem["file"], tuple(problem.get("overrides") or ())
+    threshold, signal = float(summary["threshold"]), problem["signal"]
+    controller = load_scenario(scenario, list(overrides)).components["controller"].parameters
+    defaults = {p.name: p.default for p in PumpingCycleController.PARAMETERS}
+    f_trac = float(controller.get("force_set_traction", defaults["force_set_traction"]))
+    parsed = [parse_predictor("none", f_trac)] + [
+        parse_predictor(s, f_trac) for s in predictors if s != "none"]
+    if len({p.slug for p in parsed}) != len(parsed):
+        raise StudyError(f"predictors named twice: {list(predictors)}")
+
+    fn_items = [(key, Sample(u=u), {"test_id": key}) for key, u in ruptures]
+    fp_items = [(first_seed + i, Sample(seed=first_seed + i), {"seed": first_seed + i})
+                for i in range(fp_seeds)]
+    flown: dict[str, dict[str, dict[int, dict[str, Any]]]] = {}
+    for p in parsed:
+        model = AWEModel(scenario, overrides + p.overrides, fmu_dir, signal=signal,
+                         threshold=threshold)
+        model.check()
+        base = {"test_study": str(study.resolve()), "scenario": scenario,
+                "overrides": list(overrides), "predictor": p.name,
+                "predictor_overrides": list(p.overrides), "signal": signal,
+                "threshold": threshold}
+        flown[p.name] = {
+            "fn": _fly(out / p.slug / "fn", {**base, "part": "misses"}, model, fn_items,
+                       workers, scheduler, resume, f"{p.name}: ruptures" if progress else None),
+            "fp": _fly(out / p.slug / "fp", {**base, "part": "false alarms",
+                                             "first_seed": first_seed, "seeds": fp_seeds},
+                       model, fp_items, workers, scheduler, resume,
+                       f"{p.name}: nominal" if progress else None),
+        }
+    rows = detection_table(parsed, flown, threshold, summary, max_error_fraction)
+    write_json(out / "detection.json", {
+        "test_study": str(study.resolve()), "scenario": scenario, "overrides": list(overrides),
+        "signal": signal, "threshold": threshold, "p_f_test_study": summary["p_f"],
+        "fp_seeds": fp_seeds, "first_seed": first_seed, "force_set_traction": f_trac,
+        "predictors": rows})
+    (out / "detection.md").write_text(markdown(rows))
+    return rows
+
+
+def _missed(record: dict[str, Any], threshold: float) -> bool | None:
+    """A rupture (g at or above the threshold) or a crash; None for a run without a result."""
+    if record["status"] == CRASH:
+        return True
+    if record["status"] != OK or record["g"] is None:
+        return None
+    return record["g"] >= threshold
+
+
+def detection_table(predictors: Sequence[Predictor],
+                    flown: dict[str, dict[str, dict[int, dict[str, Any]]]], threshold: float,
+                    summary: dict[str, Any], max_error_fraction: float) -> list[dict[str, Any]]:
+    """One row per predictor: misses, false alarms, their energy, the Eq. (pr_false_pos) value."""
+    none_fn, none_fp = flown["none"]["fn"], flown["none"]["fp"]
+    reproduced = {k for k, r in none_fn.items() if _missed(r, threshold)}
+    trials = {k for k, r in none_fp.items() if _missed(r, threshold) is False}
+    baseline_energy = {k: _cycle(r.get("run")).get("energy_J") for k, r in none_fp.items()}
+    peaks = np.array([_cycle(none_fp[k].get("run")).get("peak_force_ratio") or 0.0
+                      for k in sorted(trials)])
+    p_f_campaign = (sum(_missed(r, threshold) is True for r in none_fp.values())
+                    / max(len(none_fp), 1))
+    rows = []
+    for p in predictors:
+        fn, fp = flown[p.name]["fn"], flown[p.name]["fp"]
+        missed = [k for k in sorted(reproduced) if _missed(fn[k], threshold)]
+        alarms = [k for k in sorted(trials) if (fp[k].get("run") or {}).get("alarm")]
+        costs = []
+        for k in alarms:
+            e0, e1 = baseline_energy[k], _cycle(fp[k].get("run")).get("energy_J")
+            t0 = _cycle(none_fp[k].get("run")).get("duration_s")
+            if e0 is not None and e1 is not None and t0:
+                costs.append((e0 - e1, t0))
+        n_fn = len(reproduced)
+        row: dict[str, Any] = {
+            "predictor": p.name, "overrides": list(p.overrides),
+            "n_fn_trials": n_fn, "n_missed": len(missed),
+            "pr_fn": len(missed) / n_fn if n_fn else None,
+            "avoided_fraction": 1 - len(missed) / n_fn if n_fn else None,
+            "fn_cycles_completed": sum(bool((fn[k].get("run") or {}).get("cycles_completed"))
+                                       for k in reproduced),
+            "n_fp_trials": len(trials), "n_false_alarms": len(alarms),
+            "pr_fp": len(alarms) / len(trials) if trials else None,
+            "pr_fp_cov": (math.sqrt((1 - len(alarms) / len(trials)) / len(alarms))
+                          if alarms else None),
+            "energy_per_false_alarm_J": float(np.mean([c[0] for c in costs])) if costs else None,
+            "p_em_W": (float(np.mean([c[0] / c[1] for c in costs])) if costs else None),
+            "errors": {"fn": error_report(list(fn.values()), max_error_fraction)["counts"],
+                       "fp": error_report(list(fp.values()), max_error_fraction)["counts"]},
+        }
+        if p.margin is not None:  # Eq. (pr_false_pos): 1 - F(q*) - p_f over all baseline runs
+            n_all = len(none_fp)
+            above = int(np.sum(peaks > 1.0 + p.margin))
+            row["pr_fp_eq"] = above / n_all if n_all else None
+            row["pr_fp_eq_note"] = (f"{above} of {n_all} baseline cycles peak above "
+                                    f"(1 + q) F_set,traction without a rupture "
+                                    f"(1 - F(q*) - p_f, p_f = {p_f_campaign:.3g} here)")
+        rows.append(row)
+    rows[0]["unreproduced_ruptures"] = sorted(set(none_fn) - reproduced)
+    rows[0]["test_study_p_f"] = summary["p_f"]
+    return rows
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.2f} %"
+
+
+def markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """The detection table as markdown, one line per predictor."""
+    lines = ["| predictor | Pr(FP) (false alarms / nominal cycles) | Pr(FP), Eq. pr_false_pos "
+             "| Pr(not prevented \\| rupture) (misses / ruptures) | energy per false alarm "
+             "| P_em |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        energy, p_em = r["energy_per_false_alarm_J"], r["p_em_W"]
+        lines.append(
+            f"| {r['predictor']} | {_pct(r['pr_fp'])} ({r['n_false_alarms']} / "
+            f"{r['n_fp_trials']}) | {_pct(r.get('pr_fp_eq'))} | {_pct(r['pr_fn'])} "
+            f"({r['n_missed']} / {r['n_fn_trials']}) | "
+            f"{'-' if energy is None else f'{energy / 1e3:.1f} kJ'} | "
+            f"{'-' if p_em is None else f'{p_em / 1e3:.2f} kW'} |")
+    return "\n".join(lines) + "\n"

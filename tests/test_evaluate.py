@@ -1,0 +1,92 @@
+"""Step C end to end on a small real study: predictors in the loop, misses, false alarms."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from kiteguard.analysis.cli import main
+from kiteguard.analysis.evaluate import evaluate, parse_predictor
+from kiteguard.analysis.runner import StudyError
+
+THRESHOLD = 1760.0  # N at the aircraft: a few of 20 project cycles exceed it
+
+
+@pytest.fixture(scope="module")
+def test_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """20 project cycles (one subset-simulation level) rated at 1760 N."""
+    out = tmp_path_factory.mktemp("study") / "test"
+    assert main(["ss", "project", "--out", str(out), "--workers", "2", "--n-per-level", "20",
+                 "--max-levels", "1", "--threshold", str(THRESHOLD), "--seed", "5"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def evaluated(test_study: Path, tmp_path_factory: pytest.TempPathFactory
+              ) -> tuple[Path, list[dict]]:
+    out = tmp_path_factory.mktemp("evaluation")
+    rows = evaluate(test_study, out, ["threshold:0.0", "threshold:0.08"], fp_seeds=6,
+                    workers=2)
+    return out, rows
+
+
+def test_predictor_specs() -> None:
+    assert parse_predictor("none", 1600.0).overrides == ()
+    p = parse_predictor("threshold:0.12", 1500.0)
+    assert p.name == "threshold+12%" and p.margin == 0.12
+    assert "components.monitor.parameters.force_set_traction=1500.0" in p.overrides
+    for bad, words in (("threshold:x", "must be a number"), ("svm:/no/such", "no model file"),
+                       ("gbm:1", "expected none")):
+        with pytest.raises(StudyError, match=words):
+            parse_predictor(bad, 1600.0)
+
+
+def test_every_test_rupture_is_replayed_and_judged(test_study: Path,
+                                                   evaluated: tuple[Path, list[dict]]) -> None:
+    out, rows = evaluated
+    records = [json.loads(line) for line in (test_study / "records.jsonl").read_text()
+               .splitlines()]
+    ruptures = sorted(r["id"] for r in records if r["g"] >= THRESHOLD)
+    assert ruptures, "the fixture needs ruptures"
+    none, low, paper = rows
+    assert [r["predictor"] for r in rows] == ["none", "threshold+0%", "threshold+8%"]
+    # without a predictor every rupture comes back, bit for bit
+    assert none["unreproduced_ruptures"] == [] and none["n_missed"] == len(ruptures)
+    replayed = {json.loads(line)["id"]: json.loads(line)["g"] for line in
+                (out / "none" / "fn" / "records.jsonl").read_text().splitlines()}
+    assert replayed == {r["id"]: r["g"] for r in records if r["id"] in ruptures}
+    # F_t > F_set,traction flags every rupture long before 1760 N and the avoidance holds it off
+    assert low["n_fn_trials"] == len(ruptures) and low["n_missed"] == 0
+    assert 0 <= paper["n_missed"] <= len(ruptures)
+    for spec, row in (("threshold:0.0", low), ("threshold:0.08", paper)):
+        # the avoidance ends: each replayed cycle completes
+        assert row["fn_cycles_completed"] == len(ruptures)
+        folder = out / parse_predictor(spec, 1600.0).slug / "fn"
+        fn = [json.loads(line) for line in (folder / "records.jsonl").read_text().splitlines()]
+        assert all(r["run"]["alarm"] and r["run"]["end_reason"] == "stop_when" for r in fn)
+
+
+def test_false_alarms_cost_energy_and_match_the_cdf_rule(evaluated: tuple[Path, list[dict]]
+                                                         ) -> None:
+    _, rows = evaluated
+    none, low, _ = rows
+    assert none["n_false_alarms"] == 0 and none["n_fp_trials"] == low["n_fp_trials"] > 0
+    # F_t > 1600 N happens in nearly every traction phase: false alarms that cost energy
+    assert low["n_false_alarms"] > 0 and low["energy_per_false_alarm_J"] > 0
+    assert low["p_em_W"] > 0
+    # in the loop the monitor sees every 0.01 s step, the CDF rule the 0.1 s logged rows
+    assert low["n_false_alarms"] >= round(low["pr_fp_eq"] * 6)
+
+
+def test_resume_runs_nothing_again_and_gives_the_same_table(
+        test_study: Path, evaluated: tuple[Path, list[dict]]) -> None:
+    out, rows = evaluated
+    before = {p: p.read_bytes() for p in out.rglob("records.jsonl")}
+    again = evaluate(test_study, out, ["threshold:0.0", "threshold:0.08"], fp_seeds=6,
+                     workers=2, resume=True)
+    assert again == rows
+    assert {p: p.read_bytes() for p in out.rglob("records.jsonl")} == before
+    with pytest.raises(StudyError, match="holds a study already"):
+        evaluate(test_study, out, ["threshold:0.0"], fp_seeds=6, workers=2)
