@@ -90,3 +90,33 @@ def test_resume_runs_nothing_again_and_gives_the_same_table(
     assert {p: p.read_bytes() for p in out.rglob("records.jsonl")} == before
     with pytest.raises(StudyError, match="holds a study already"):
         evaluate(test_study, out, ["threshold:0.0"], fp_seeds=6, workers=2)
+
+
+def test_attitude_to_the_tangential_plane_on_hand_made_poses() -> None:
+    """At the northern horizon, nose to the zenith, belly to the ground station: level in tau."""
+    import math
+
+    import numpy as np
+
+    from kiteguard.analysis.case_figure import tangential_attitude
+    from kiteguard.fmus.aircraft.model import euler_to_quat
+
+    p = np.array([[300.0, 0.0, 0.0]] * 3)
+    quats = np.array([euler_to_quat(0.0, math.pi / 2, math.pi),
+                      euler_to_quat(0.0, math.pi / 2 - 0.2, math.pi),  # nose 0.2 rad outwards
+                      euler_to_quat(0.3, math.pi / 2, math.pi)])
+    phi, theta = tangential_attitude(p, quats)
+    np.testing.assert_allclose(phi[:2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(theta, [0.0, -0.2, 0.0], atol=1e-12)
+    assert abs(abs(phi[2]) - 0.3) < 1e-12  # a roll about the nose, in the tangential plane
+
+
+def test_case_figure_of_a_test_rupture(test_study: Path, tmp_path: Path) -> None:
+    from kiteguard.analysis.case_figure import draw, fly_case
+
+    case = fly_case(test_study, "threshold:0.0")
+    assert case["without"].signal("tether_winch.force_kite").max() >= THRESHOLD
+    assert case["with"].signal("monitor.upset_flag").any()
+    assert case["with"].signal("tether_winch.force_kite").max() < THRESHOLD  # avoided
+    out = draw(case, tmp_path / "case.png")
+    assert out.stat().st_size > 50_000

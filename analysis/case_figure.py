@@ -1,0 +1,172 @@
+"""The paper's case figure: one rupture of the test study flown with and without avoidance.
+
+``python -m kiteguard.analysis.case_figure TEST_STUDY --predictor SPEC --out FIG.png
+[--id N]`` replays a rupture theta of TEST_STUDY (the first one unless ``--id``) twice
+on the study's scenario, without a predictor and with SPEC in the loop (as
+:mod:`.evaluate` flies it), and draws what the paper's Figs. upset_aircraft_visual to
+winch_speed show: the 3-D path and its x_W-y_W projection with the break point, the
+tether force at the aircraft F_t, the angle of attack, the roll Phi_tau and pitch
+Theta_tau relative to the tangential plane, and the reel speed.
+
+Frames: W is the wind frame (x_W downwind, z_W up); the tangential plane frame tau at
+the aircraft has z_tau towards the ground station, x_tau towards the zenith and y_tau
+= z_tau x x_tau. Phi_tau and Theta_tau are the z-y-x Euler roll and pitch of the body
+frame relative to tau.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .evaluate import parse_predictor, test_ruptures  # noqa: E402
+
+WINDOW = 25.0  # s of flight shown before the break point (and 10 s after)
+
+
+def tangential_attitude(position_o: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Phi_tau, Theta_tau (rad) per row of positions in O (n, 3) and quaternions B->O (n, 4)."""
+    w, x, y, z = quat.T
+    r_ob = np.stack([  # rows of R (v_O = R v_B), one matrix per sample
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)
+    p_hat = position_o / np.linalg.norm(position_o, axis=1, keepdims=True)
+    z_tau = -p_hat
+    up = np.array([0.0, 0.0, -1.0])  # the zenith in O (north-east-down)
+    x_tau = up - (p_hat @ up)[:, None] * p_hat
+    x_tau /= np.linalg.norm(x_tau, axis=1, keepdims=True)
+    y_tau = np.cross(z_tau, x_tau)
+    r_tau_o = np.stack([x_tau, y_tau, z_tau], 1)  # rows: the tau axes in O
+    r = r_tau_o @ r_ob  # B -> tau
+    return np.arctan2(r[:, 2, 1], r[:, 2, 2]), -np.arcsin(np.clip(r[:, 2, 0], -1.0, 1.0))
+
+
+def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[str, Any]:
+    """The two runs of one test rupture: ``{"id", "threshold", "without", "with"}``."""
+    from kiteguard.fmus.controller.model import PumpingCycleController
+    from kiteguard.orchestrator.master import System
+    from kiteguard.orchestrator.scenario import load_scenario
+
+    summary, ruptures = test_ruptures(study)
+    if not ruptures:
+        raise ValueError(f"{study}: the study has no rupture to show")
+    by_id = dict(ruptures)
+    key = ruptures[0][0] if record_id is None else record_id
+    if key not in by_id:
+        raise ValueError(f"{study}: record {key} is no rupture (ruptures: {sorted(by_id)})")
+    problem = summary["problem"]
+    overrides = list(problem.get("overrides") or ())
+    scenario = load_scenario(problem["file"], overrides)
+    defaults = {p.name: p.default for p in PumpingCycleController.PARAMETERS}
+    f_trac = float(scenario.components["controller"].parameters.get(
+        "force_set_traction", defaults["force_set_traction"]))
+    spec = parse_predictor(predictor, f_trac)
+    theta = np.asarray(by_id[key]).reshape(-1, 3)
+    runs = {}
+    for label, extra in (("without", ()), ("with", spec.overrides)):
+        sc = load_scenario(problem["file"], overrides + list(extra) + ["execution=in_process"])
+        runs[label] = System(sc).run(theta=theta)
+    return {"id": key, "threshold": float(summary["threshold"]), "predictor": spec.name,
+            "signal": problem["signal"], **runs}
+
+
+def _wind_frame(result: Any) -> np.ndarray:
+    """Aircraft positions in W (x downwind, y, z up) from O and the mean wind direction."""
+    p = np.stack([result.signal(f"aircraft.position_O_{a}") for a in "xyz"], 1)
+    chi = result.signal("wind.wind_direction")
+    c, s = np.cos(chi), np.sin(chi)
+    return np.stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1], -p[:, 2]], 1)
+
+
+def draw(case: dict[str, Any], out: Path) -> Path:
+    """Write the six-panel case figure to ``out`` (PNG)."""
+    without, with_ = case["without"], case["with"]
+    force = without.signal(case["signal"])
+    t_break = float(without.time[np.flatnonzero(force >= case["threshold"])[0]])
+    alarm = with_.signal("monitor.upset_flag")
+    t_alarm = float(with_.time[np.flatnonzero(alarm > 0.5)[0]]) if alarm.any() else None
+    fig = plt.figure(figsize=(12, 10))
+    ax3 = fig.add_subplot(3, 2, 1, projection="3d")
+    axp = fig.add_subplot(3, 2, 2)
+    axes = [fig.add_subplot(3, 2, k) for k in (3, 4, 5, 6)]
+    styles = (("with", with_, "C0", "-", "with avoidance"),
+              ("without", without, "C1", "--", "without avoidance"))
+    for _, run, color, ls, label in styles:
+        t = run.time
+        shown = (t >= t_break - WINDOW) & (t <= t_break + 10.0)
+        p = _wind_frame(run)
+        ax3.plot(*p[shown].T, color=color, ls=ls, lw=1.0, label=label)
+        axp.plot(p[shown, 0], p[shown, 1], color=color, ls=ls, lw=1.0, label=label)
+        phi, theta = tangential_attitude(
+            np.stack([run.signal(f"aircraft.position_O_{a}") for a in "xyz"], 1),
+            np.stack([run.signal(f"aircraft.quat_{a}") for a in "wxyz"], 1))
+        for ax, values, name in (
+                (axes[0], run.signal(case["signal"]) / 1e3, "F_t at the aircraft (kN)"),
+                (axes[1], np.degrees(run.signal("aircraft.alpha")), "alpha (deg)"),
+                (axes[3], run.signal("tether_winch.reel_speed"), "reel-out speed (m/s)")):
+            ax.plot(t[shown], values[shown], color=color, ls=ls, lw=1.0, label=label)
+            ax.set_ylabel(name)
+        axes[2].plot(t[shown], np.degrees(phi[shown]), color=color, ls=ls, lw=1.0,
+                     label=f"Phi_tau, {label}")
+        axes[2].plot(t[shown], np.degrees(theta[shown]), color=color, ls=":", lw=1.0,
+                     label=f"Theta_tau, {label}")
+    p_break = _wind_frame(without)[np.searchsorted(without.time, t_break)]
+    ax3.scatter(*p_break, color="r", marker="x", s=60, label="rupture without avoidance")
+    axp.scatter(p_break[0], p_break[1], color="r", marker="x", s=60)
+    axes[2].set_ylabel("attitude to the tangential plane (deg)")
+    axes[0].axhline(case["threshold"] / 1e3, color="r", lw=0.8, label="rupture force")
+    for ax in axes:
+        ax.axvline(t_break, color="r", lw=0.6, ls=":")
+        if t_alarm is not None:
+            ax.axvline(t_alarm, color="C2", lw=0.8, ls="--")
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[2].legend(fontsize=6, ncol=2)
+    ax3.set_xlabel("x_W (m)")
+    ax3.set_ylabel("y_W (m)")
+    ax3.set_zlabel("z_W (m)")
+    ax3.legend(fontsize=7)
+    axp.set_xlabel("x_W (m, downwind)")
+    axp.set_ylabel("y_W (m)")
+    axp.set_aspect("equal", adjustable="datalim")
+    axp.grid(alpha=0.3)
+    alarm_text = "no alarm" if t_alarm is None else f"alarm at {t_alarm:.1f} s"
+    fig.suptitle(f"test rupture {case['id']}: rupture at {t_break:.1f} s without avoidance, "
+                 f"{case['predictor']}: {alarm_text}, peak F_t "
+                 f"{with_.signal(case['signal']).max():.0f} N with it", fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m kiteguard.analysis.case_figure",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("test_study", type=Path)
+    parser.add_argument("--predictor", required=True, help="none, threshold:Q or svm:MODEL")
+    parser.add_argument("--id", type=int, default=None, help="record id of the rupture")
+    parser.add_argument("--out", type=Path, required=True, help="PNG file")
+    args = parser.parse_args(argv)
+    case = fly_case(args.test_study, args.predictor, args.id)
+    print(draw(case, args.out))
+    print(json.dumps({"id": case["id"], "peak_without_N": float(
+        case["without"].signal(case["signal"]).max()), "peak_with_N": float(
+        case["with"].signal(case["signal"]).max())}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
