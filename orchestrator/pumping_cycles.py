@@ -27,15 +27,18 @@ Definitions (``t_i`` the logged times, all quantities SI):
   integral over their whole span. A cycle still under way at the end is not listed.
 - Per cycle, ``energy_J``, ``max_tether_force_N`` and ``min_altitude_m`` use the closed
   span; so do the threshold predictor's figures: ``peak_force_ratio`` is the largest
-  ``F_t / max(tether_force_set, F_ref)`` with F_ref the largest set point of the
-  run (the traction set point, as the monitor's ``force_reference``), so the paper's rule
-  F_t > F_t,set (1 + q) fires in the cycle iff it exceeds 1 + q; ``warning_force_ratio``
+  ``F_t / F_ref`` over the rows flown on the figure of eight (modes 1, 2, 4, where the
+  monitor watches) with F_ref the largest set point of the run (the traction set point,
+  the monitor's ``force_set_traction``), so the paper's rule F_t > F_t,set (1 + q) fires
+  in the cycle iff it exceeds 1 + q; ``warning_force_ratio``
   is the same maximum over the rows up to :data:`REACTION_SHIFT` before the cycle's first
   sample above :data:`RUPTURE_FORCE` (None in a cycle without one), so the rule warns in
   time iff it exceeds 1 + q. The traction RMS values use the traction rows of the
   half-open span (the end sample is the next cycle's first traction row); the phase
   durations hold each row's flight mode until the next row, so they add up to
   ``duration_s``.
+- ``alarm``, ``first_alarm_time_s``: a monitor's ``upset_flag`` was logged set (the
+  predictor in the loop raised an alarm), and when first.
 - ``crashed``: the run stopped with a ground-contact error (the aircraft's ``fmi2DoStep``
   returned ``fmi2Discard``, or the FMU says "below the ground"), or a logged altitude
   ``-position_O_z`` is at or below 0 m.
@@ -49,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from kiteguard.fmus.common.vehicle import (
+    FIGURE_OF_EIGHT_MODES,
     LAUNCH,
     RETRACTION,
     RUPTURE_FORCE,
@@ -94,7 +98,8 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
         if mode is not None:
             ratio = None
             if force is not None and force_set is not None and _max(force_set) is not None:
-                ratio = force / np.maximum(force_set, _max(force_set))
+                watched = np.isin(np.rint(mode), FIGURE_OF_EIGHT_MODES)
+                ratio = np.where(watched, force / _max(force_set), np.nan)
             cycles = [_cycle(t, a, b, mode, power, force, ground, force_set, ratio,
                              path_error, altitude) for a, b in _cycle_bounds(count, mode)]
             out["cycles"] = cycles
@@ -115,6 +120,11 @@ def cycle_summary(times: np.ndarray, columns: Mapping[str, np.ndarray],
         out["max_tether_force_N"] = _max(force)
     if ground is not None:
         out["max_ground_force_N"] = _max(ground)
+    flag = get("upset_flag")
+    if flag is not None:
+        raised = np.flatnonzero(flag > 0.5)
+        out["alarm"] = bool(raised.size)
+        out["first_alarm_time_s"] = float(t[raised[0]]) if raised.size else None
     for key, values, reduce in (("min_airspeed_m_s", get("airspeed"), _min),
                                 ("alpha_min_rad", get("alpha"), _min),
                                 ("alpha_max_rad", get("alpha"), _max),

@@ -30,7 +30,18 @@ Cascade, outer to inner, each loop several times faster than the one around it:
 
 Avoidance (paper step C): while ``upset_flag`` is set, F_set drops to
 ``force_set_avoidance``; it returns to the phase's set point once the flag is
-clear and the ground tension is at or below ``avoidance_exit_force``.
+clear and F_t, the tether force at the aircraft, is at or below
+``avoidance_exit_force`` (the paper's c x 10 N, c = 1.2), or once the retraction
+has begun (its own low set point unloads the tether; holding 10 N there would
+reel out instead of in).
+
+Inputs that do not describe an aircraft in flight (speed or distance from the
+ground station below ``FLYING_SPEED``/``FLYING_DISTANCE``: inputs at their
+start values or zero, as a master that steps the controller before the plant
+has published gives them) leave the controller where it is: the step changes
+no state and the outputs hold their last values (at the start: neutral
+surfaces, the retraction set point's winch torque), and the initial mode is
+entered at the first step in flight.
 
 A step is one compiled call, :func:`advance`, on float64 arrays allocated
 once: the parameters (packed by ``initialize``), the state (:class:`State`)
@@ -88,6 +99,8 @@ from .winch import torque
 LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
 TRIGGER_POINTS = (0.5 * math.pi, 1.5 * math.pi)
 DEG = math.pi / 180.0
+FLYING_SPEED = 0.1  # m/s: below it the velocity input has no direction to steer
+FLYING_DISTANCE = 0.1  # m: below it the position input has no direction from the ground
 
 
 class State(IntEnum):
@@ -167,8 +180,8 @@ class PumpingCycleController(Ports):
                   minimum=0.0, maximum=1e5),
         Parameter("force_set_bandwidth", 0.5, "rad/s", "set-point filter between phases",
                   minimum=1e-3, maximum=1e12),
-        Parameter("avoidance_exit_force", 60.0, "N", "the avoidance ends once the flag is "
-                  "clear and the ground tension is at or below this",
+        Parameter("avoidance_exit_force", 12.0, "N", "the avoidance ends once the flag is "
+                  "clear and F_t at the aircraft is at or below this (paper: 1.2 x 10 N)",
                   minimum=0.0, maximum=1e5),
         Parameter("avoidance_bandwidth", 4.0, "rad/s", "set-point filter of the avoidance drop",
                   minimum=1e-3, maximum=1e12),
@@ -311,6 +324,9 @@ def reset(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np
 def advance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np.ndarray,
             h: float) -> None:
     """One step h of the whole cascade: read ``inputs``, advance ``state``, write ``outputs``."""
+    if norm(load(inputs, Input.velocity_O_x)) < FLYING_SPEED or \
+            norm(load(inputs, Input.position_O_x)) < FLYING_DISTANCE:
+        return  # not in flight: hold (module docstring)
     if state[State.started] == 0.0:  # enter the initial mode with the plant's first outputs
         state[State.started] = 1.0
         enter(params, inputs, state, state[State.mode])
@@ -456,12 +472,13 @@ def rotation_progress(params: np.ndarray, state: np.ndarray) -> float:
 @njit(cache=True)
 def set_point(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, h: float) -> None:
     """Shaped tether-force set point of the phase, or of the avoidance manoeuvre."""
+    mode = state[State.mode]
     if inputs[Input.upset_flag] != 0.0:
         state[State.avoiding] = 1.0
-    elif state[State.avoiding] != 0.0 \
-            and inputs[Input.tether_force_ground] <= params[Param.avoidance_exit_force]:
+    elif state[State.avoiding] != 0.0 and (
+            inputs[Input.tether_force_kite] <= params[Param.avoidance_exit_force]
+            or mode == RETRACTION):  # the retraction unloads the tether by itself
         state[State.avoiding] = 0.0
-    mode = state[State.mode]
     bandwidth = params[Param.force_set_bandwidth]
     if state[State.avoiding] != 0.0:
         target, bandwidth = params[Param.force_set_avoidance], params[Param.avoidance_bandwidth]
