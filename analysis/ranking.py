@@ -4,14 +4,15 @@ Reads a detection table and writes, beside the paper's figures (Table up_det_p,
 Figs. fp_fn_curve and loss_over_downtime), ``ranking.json``, ``ranking.md``,
 ``fp_fn_curve.png`` and ``loss_over_downtime.png``:
 
-    python -m kiteguard.analysis.ranking TABLE.json --out DIR [--p-f 2e-7] [--p-em 400]
-        [--p-pc 3900] [--t-pc 150] [--e-misc 0] [--max-days 90]
+    python -m kiteguard.analysis.ranking DIR/detection.json --out DIR [--measured]
+        [--p-f 2e-7] [--p-em 400] [--p-pc 3900] [--t-pc 150] [--e-misc 0] [--max-days 90]
 
-Detection table (what ``kiteguard evaluate`` writes): a JSON list, one object per
-predictor, with the keys
+Detection table: ``kiteguard evaluate``'s ``detection.json`` (its rows are under
+``predictors``; its ``p_f_test_study`` is the measured p_f) or a plain JSON list of
+rows. A row has
 
-- ``predictor`` (str, unique): its name; the paper's are ``F_t,set+8%`` ..
-  ``F_t,set+16%`` and ``SVM`` (:mod:`.paper_reference`);
+- ``predictor`` (str, unique): its name; evaluate's are ``none``,
+  ``threshold+8%`` .. and ``svm-<model folder>``;
 - ``pr_fp``: Pr(FP), cycles with a false alarm / nominal cycles flown with the
   predictor in the loop;
 - ``pr_fn``: Pr(not prevented | rupture), ruptures that still happened / rupture
@@ -19,15 +20,16 @@ predictor, with the keys
 - ``n_fp_trials``, ``n_fn_trials``: the nominal cycles and the ruptures these
   come from; ``null`` for a row that is exact by definition;
 
-and optionally ``kind`` (``threshold``, ``svm``, ``none`` or another family's
-name; sets the marker), ``margin`` (q of a threshold predictor), ``n_fp`` and
-``n_fn`` (the counts; default round(pr x trials)), ``pr_fp_cdf`` (a threshold's
-Pr(FP) from Eq. pr_false_pos and the cycle peaks' CDF, shown beside the counted
-one), ``p_em`` (the measured P_em of this predictor's false alarms in W: energy
-lost per false alarm / t_pc; default the loss parameters') and ``paper`` (the name
-of the paper's row to compare with; default the same name). Other keys are kept.
-"No predictor" is the row ``pr_fp`` 0, ``pr_fn`` 1 (every rupture happens, nothing
-ever triggers); it is added when no row has that name.
+and optionally ``n_false_alarms`` and ``n_missed`` (the counts; default
+round(pr x trials)), ``pr_fp_eq`` (a threshold's Pr(FP) from Eq. pr_false_pos,
+shown beside the counted one), ``p_em_W`` (the measured P_em of its false alarms,
+used with ``--measured``), ``kind`` (``none``, ``threshold``, ``svm`` or another
+family; default the name up to its first non-letter: ``svm-a`` is an ``svm``),
+``margin`` (q of a threshold; default from its ``overrides`` or its name) and
+``paper`` (the paper's row to compare with, :mod:`.paper_reference`; default by
+kind and margin). Other keys are kept. "No predictor" is the row ``pr_fp`` 0,
+``pr_fn`` 1 (nothing ever triggers, every rupture happens); evaluate flies it as
+``none``, and it is added when no row is of kind ``none``.
 
 The downtime axis runs from 1 h to ``--max-days`` (90 d): a miss is a tether
 rupture, so at best an emergency landing, inspection, a new tether and a relaunch
@@ -43,6 +45,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -58,6 +61,7 @@ TABLE_DOWNTIMES_DAYS = (1.0, 7.0, 30.0, 90.0)
 """Downtimes (d) the markdown table and the JSON's ranking give L / E_pc at."""
 CONFIDENCE = 0.95
 REQUIRED = ("predictor", "pr_fp", "pr_fn", "n_fp_trials", "n_fn_trials")
+MARGIN_OVERRIDE = "components.monitor.parameters.margin="
 
 
 def no_predictor_row() -> dict[str, Any]:
@@ -66,8 +70,44 @@ def no_predictor_row() -> dict[str, Any]:
             "n_fp_trials": None, "n_fn_trials": None}
 
 
+def kind_of(row: dict[str, Any]) -> str:
+    """The row's family: its ``kind``, else ``none`` or the name up to its first non-letter."""
+    if row.get("kind"):
+        return str(row["kind"])
+    name = str(row["predictor"])
+    if name in ("none", paper.NO_PREDICTOR):
+        return "none"
+    return re.match(r"[a-zA-Z_]*", name).group(0).lower() or "other"
+
+
+def margin_of(row: dict[str, Any]) -> float | None:
+    """q of a threshold predictor: its ``margin``, its margin override, or its name's %."""
+    if row.get("margin") is not None:
+        return float(row["margin"])
+    for text in row.get("overrides") or ():
+        if text.startswith(MARGIN_OVERRIDE):
+            return float(text[len(MARGIN_OVERRIDE):])
+    match = re.fullmatch(r"threshold\+([0-9.]+)%", str(row["predictor"]))
+    return None if match is None else float(match.group(1)) / 100
+
+
+def paper_name(row: dict[str, Any]) -> str | None:
+    """The paper's row to compare ``row`` with: its ``paper``, else by kind and margin."""
+    if row.get("paper"):
+        return paper.row(row["paper"])["predictor"]
+    for ref in paper.DETECTION:
+        if ref["kind"] != row["kind"] or ref["kind"] == "threshold" and not (
+                row["margin"] is not None and math.isclose(ref["margin"], row["margin"])):
+            continue
+        return ref["predictor"]
+    return None
+
+
 def check_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Validated copies of detection-table rows, with "no predictor" appended if missing."""
+    """Validated copies of detection-table rows with their kind, margin and paper row.
+
+    "No predictor" is appended when no row is of kind ``none``.
+    """
     out, seen = [], set()
     for i, row in enumerate(rows):
         missing = [k for k in REQUIRED if k not in row]
@@ -78,13 +118,28 @@ def check_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         if name in seen:
             raise ValueError(f"predictor {name!r} appears twice in the detection table")
         seen.add(name)
-        for key in ("pr_fp", "pr_fn", "pr_fp_cdf"):
-            if key in row and row[key] is not None and not 0.0 <= row[key] <= 1.0:
+        if row["pr_fp"] is None or row["pr_fn"] is None:
+            raise ValueError(f"{name}: no Pr(FP) or Pr(not prevented | rupture) (no trials): "
+                             "nothing to rank it by")
+        for key in ("pr_fp", "pr_fn", "pr_fp_eq"):
+            if row.get(key) is not None and not 0.0 <= row[key] <= 1.0:
                 raise ValueError(f"{name}: {key} = {row[key]} is no probability")
-        out.append(dict(row))
-    if paper.NO_PREDICTOR not in seen:
-        out.append(no_predictor_row())
+        entry = {**row, "kind": kind_of(row), "margin": margin_of(row)}
+        out.append({**entry, "paper": paper_name(entry)})
+    if not any(r["kind"] == "none" for r in out):
+        out.append({**no_predictor_row(), "margin": None, "paper": paper.NO_PREDICTOR})
     return out
+
+
+def load_table(path: str | Path) -> tuple[list[dict[str, Any]], float | None]:
+    """The rows of a detection table file and its measured p_f (None for a plain list)."""
+    data = json.loads(Path(path).read_text())
+    if isinstance(data, list):
+        return data, None
+    if isinstance(data, dict) and isinstance(data.get("predictors"), list):
+        return data["predictors"], data.get("p_f_test_study")
+    raise ValueError(f"{path}: a detection table is evaluate's detection.json or a JSON list "
+                     "of rows")
 
 
 def confidence_interval(k: int, n: int | None, level: float = CONFIDENCE
@@ -98,68 +153,70 @@ def confidence_interval(k: int, n: int | None, level: float = CONFIDENCE
     return [low, high]
 
 
-def _count(row: dict[str, Any], key: str) -> int | None:
-    trials = row[f"n_{key}_trials"]
-    if trials is None:
-        return None
-    return int(row.get(f"n_{key}", round(row[f"pr_{key}"] * trials)))
+def _count(row: dict[str, Any], key: str) -> int:
+    """The number of false alarms (``fp``) or misses (``fn``) of a row with trials."""
+    count = row.get("n_false_alarms" if key == "fp" else "n_missed")
+    return int(round(row[f"pr_{key}"] * row[f"n_{key}_trials"]) if count is None else count)
 
 
-def row_params(row: dict[str, Any], params: LossParameters) -> LossParameters:
-    """The loss parameters of one predictor: its own measured P_em if it has one."""
-    p_em = row.get("p_em")
+def row_params(row: dict[str, Any], params: LossParameters,
+               measured: bool = False) -> LossParameters:
+    """The loss parameters of one predictor: with ``measured``, its own P_em if it has one."""
+    p_em = row.get("p_em_W") if measured else None
     return params if p_em is None else replace(params, P_em=float(p_em))
 
 
-def first_place(rows: Sequence[dict[str, Any]], params: LossParameters,
-                days: np.ndarray) -> list[dict[str, Any]]:
+def first_place(rows: Sequence[dict[str, Any]], params: LossParameters, days: np.ndarray,
+                measured: bool = False) -> list[dict[str, Any]]:
     """Which predictor loses least over ``days``: spans with exact break-even edges.
 
-    The best row is found on the grid; where it changes between two grid points
-    the edge is the exact :func:`~.loss.break_even_downtime` of the two.
+    The best row is found on the grid; where it changes between two grid points of
+    predictors with the same loss parameters, the edge is their exact
+    :func:`~.loss.break_even_downtime` (else the grid point).
     """
-    losses = np.array([relative_loss(r["pr_fp"], r["pr_fn"], days * DAY, row_params(r, params))
-                       for r in rows])
+    losses = np.array([relative_loss(r["pr_fp"], r["pr_fn"], days * DAY,
+                                     row_params(r, params, measured)) for r in rows])
     best = np.argmin(losses, axis=0)
     spans, start = [], float(days[0])
     for k in range(1, len(days) + 1):
         if k < len(days) and best[k] == best[k - 1]:
             continue
         a = rows[best[k - 1]]
-        if k == len(days):
-            end = float(days[-1])
-        else:
+        end = float(days[-1])
+        if k < len(days):
             b = rows[best[k]]
-            # equal P_em (the usual case): the exact edge; else the grid's
-            edge = (break_even_downtime((a["pr_fp"], a["pr_fn"]), (b["pr_fp"], b["pr_fn"]),
-                                        row_params(a, params)) / DAY
-                    if row_params(a, params) == row_params(b, params) else math.inf)
-            end = edge if days[k - 1] <= edge <= days[k] else float(days[k])
+            end = float(days[k])
+            pa, pb = row_params(a, params, measured), row_params(b, params, measured)
+            if pa == pb:
+                edge = break_even_downtime((a["pr_fp"], a["pr_fn"]),
+                                           (b["pr_fp"], b["pr_fn"]), pa) / DAY
+                end = edge if days[k - 1] <= edge <= days[k] else end
         spans.append({"predictor": a["predictor"], "from_days": start, "to_days": end})
         start = end
     return spans
 
 
+def _interval(row: dict[str, Any], key: str) -> list[float] | None:
+    trials = row[f"n_{key}_trials"]
+    return None if trials is None else confidence_interval(_count(row, key), trials)
+
+
 def rank(rows: Sequence[dict[str, Any]], params: LossParameters = paper.LOSS_PARAMETERS,
-         max_days: float = 90.0) -> dict[str, Any]:
+         max_days: float = 90.0, measured: bool = False) -> dict[str, Any]:
     """The ranking of a detection table: every row with its intervals, losses and paper row.
 
-    ``params``: the loss inputs (default the paper's; measured ones from a study
-    instead); the paper's rows are always evaluated with the paper's inputs.
+    ``params``: the loss inputs (default the paper's); ``measured``: each row's own
+    ``p_em_W`` where it has one. The paper's rows are always evaluated with the
+    paper's inputs.
     """
     rows = check_rows(rows)
     days = np.array(TABLE_DOWNTIMES_DAYS)
     predictors = []
     for row in rows:
-        entry = {**row,
-                 "pr_fp_ci": confidence_interval(_count(row, "fp") or 0, row["n_fp_trials"]),
-                 "pr_fn_ci": confidence_interval(_count(row, "fn") or 0, row["n_fn_trials"]),
+        entry = {**row, "pr_fp_ci": _interval(row, "fp"), "pr_fn_ci": _interval(row, "fn"),
                  "relative_loss": relative_loss(row["pr_fp"], row["pr_fn"], days * DAY,
-                                                row_params(row, params)).tolist()}
-        try:
-            ref = paper.row(row.get("paper", row["predictor"]))
-        except KeyError:
-            ref = None
+                                                row_params(row, params, measured)).tolist()}
+        ref = None if row["paper"] is None else paper.row(row["paper"])
         entry["paper_row"] = None if ref is None else {
             "predictor": ref["predictor"], "pr_fp": ref["pr_fp"], "pr_fn": ref["pr_fn"],
             "relative_loss": relative_loss(ref["pr_fp"], ref["pr_fn"], days * DAY,
@@ -168,6 +225,7 @@ def rank(rows: Sequence[dict[str, Any]], params: LossParameters = paper.LOSS_PAR
     grid = downtime_grid(max_days)
     return {
         "loss_parameters": asdict(params),
+        "measured_p_em": measured,
         "paper_loss_parameters": asdict(paper.LOSS_PARAMETERS),
         "confidence": CONFIDENCE,
         "downtimes_days": list(TABLE_DOWNTIMES_DAYS),
@@ -177,7 +235,7 @@ def rank(rows: Sequence[dict[str, Any]], params: LossParameters = paper.LOSS_PAR
             predictors[i]["predictor"]
             for i in np.argsort([p["relative_loss"][k] for p in predictors], kind="stable")]}
             for k, d in enumerate(TABLE_DOWNTIMES_DAYS)],
-        "lowest_loss": first_place(rows, params, grid),
+        "lowest_loss": first_place(rows, params, grid, measured),
         "paper_lowest_loss": first_place(paper.DETECTION, paper.LOSS_PARAMETERS, grid),
     }
 
@@ -194,7 +252,7 @@ def _percent(p: float | None, digits: int = 2) -> str:
 
 
 def _ci(ci: list[float] | None) -> str:
-    return "" if ci is None else f" ({100 * ci[0]:.2g}–{100 * ci[1]:.2g})"
+    return "" if ci is None else f" ({100 * ci[0]:.3g}–{100 * ci[1]:.3g})"
 
 
 def markdown(result: dict[str, Any]) -> str:
@@ -210,16 +268,18 @@ def markdown(result: dict[str, Any]) -> str:
     for p in result["predictors"]:
         ref = p["paper_row"]
         fp = _percent(p["pr_fp"]) + _ci(p["pr_fp_ci"])
-        if p.get("pr_fp_cdf") is not None:
-            fp += f"; Eq. pr_false_pos: {_percent(p['pr_fp_cdf'])}"
+        if p.get("pr_fp_eq") is not None:
+            fp += f"; Eq. pr_false_pos: {_percent(p['pr_fp_eq'])}"
         lines.append(f"| {p['predictor']} | {fp} | {_percent(ref and ref['pr_fp'])} | "
                      f"{_percent(p['pr_fn'])}{_ci(p['pr_fn_ci'])} | "
                      f"{_percent(ref and ref['pr_fn'])} |")
     head = "| predictor | " + " | ".join(f"{d:g} d" for d in days) + " |"
     rule = "|---|" + "---:|" * len(days)
     params = result["loss_parameters"]
-    lines += ["", "L / E_pc of Eq. (loss) at the downtime Delta T_nop, with p_f {p_f:g}, P_em "
-              "{P_em:g} W, P_pc {P_pc:g} W, t_pc {t_pc:g} s, E_misc {E_misc:g} J:".format(**params),
+    p_em = ("each predictor's measured P_em (else {P_em:g} W)" if result["measured_p_em"]
+            else "P_em {P_em:g} W").format(**params)
+    lines += ["", "L / E_pc of Eq. (loss) at the downtime Delta T_nop, with p_f {p_f:g}, {p_em}, "
+              "P_pc {P_pc:g} W, t_pc {t_pc:g} s, E_misc {E_misc:g} J:".format(**params, p_em=p_em),
               "", head, rule]
     lines += [f"| {p['predictor']} | " + " | ".join(f"{v:.3g}" for v in p["relative_loss"])
               + " |" for p in result["predictors"]]
@@ -249,17 +309,17 @@ _PALETTE = ("C0", "C1", "C2", "C3", "C4", "C5", "C6", "C8", "C9")  # no grey: th
 
 
 def _colors(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
-    """One colour per predictor, its paper row's in both loss panels ("no predictor" black)."""
+    """One colour per predictor, its paper row's if it has one ("no predictor" black)."""
     names = [r["predictor"] for r in paper.DETECTION]
-    names += [r["predictor"] for r in rows if r.get("paper", r["predictor"]) not in names]
+    names += [r["predictor"] for r in rows if r["paper"] is None]
     colors = {name: "k" if name == paper.NO_PREDICTOR else _PALETTE[k % len(_PALETTE)]
               for k, name in enumerate(names)}
-    return {**colors, **{r["predictor"]: colors[r.get("paper", r["predictor"])] for r in rows}}
+    return {**colors, **{r["predictor"]: colors[r["paper"] or r["predictor"]] for r in rows}}
 
 
 def _thresholds(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    return sorted((r for r in rows if r.get("kind") == "threshold"),
-                  key=lambda r: r.get("margin", 0.0))
+    return sorted((r for r in rows if r["kind"] == "threshold"),
+                  key=lambda r: r["margin"] or 0.0)
 
 
 def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
@@ -276,7 +336,7 @@ def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.set_title("predictors in the loop: misses against false alarms")
-    rows = [p for p in result["predictors"] if p.get("kind") != "none"]
+    rows = [p for p in result["predictors"] if p["kind"] != "none"]
     refs = [r for r in paper.DETECTION if r["kind"] != "none"]
     line = _thresholds(refs)
     ax.plot([100 * r["pr_fp"] for r in line], [100 * r["pr_fn"] for r in line], color="0.6",
@@ -294,11 +354,11 @@ def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
         x, y = 100 * r["pr_fp"], 100 * r["pr_fn"]
         err = [[abs(x - 100 * c) for c in r["pr_fp_ci"]] if r["pr_fp_ci"] else [0, 0],
                [abs(y - 100 * c) for c in r["pr_fn_ci"]] if r["pr_fn_ci"] else [0, 0]]
-        color = "C0" if r.get("kind") == "threshold" else colors[r["predictor"]]
+        color = "C0" if r["kind"] == "threshold" else colors[r["predictor"]]
         ax.errorbar(x, y, xerr=np.c_[err[0]], yerr=np.c_[err[1]], fmt="none", ecolor=color,
                     alpha=0.5, lw=1, zorder=3)
-        ax.scatter(x, y, marker=_marker(r.get("kind", "other"), others), color=color, s=60,
-                   zorder=4, label=None if r.get("kind") == "threshold" else r["predictor"])
+        ax.scatter(x, y, marker=_marker(r["kind"], others), color=color, s=60,
+                   zorder=4, label=None if r["kind"] == "threshold" else r["predictor"])
         ax.annotate(r["predictor"], (x, y), textcoords="offset points", xytext=(5, 4),
                     fontsize=7)
     ax.set_xlabel("Pr(FP) per cycle without rupture [%]")
@@ -310,12 +370,13 @@ def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def loss_figure(result: dict[str, Any], path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+def loss_figure(result: dict[str, Any], path: Path) -> Path:
     """Fig. loss_over_downtime: L / E_pc against Delta T_nop, the paper's inputs and ours.
 
     Left: the paper's Table up_det_p and Table param_ranges; right: the detection
-    table with the given loss parameters. Log scale: the predictors' losses lie
-    two orders of magnitude below "no predictor"'s at long downtimes.
+    table with the given loss parameters (and its measured P_em with ``measured``).
+    Log scale: the predictors' losses lie orders of magnitude below "no
+    predictor"'s at long downtimes.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -325,17 +386,18 @@ def loss_figure(result: dict[str, Any], path: Path, rows: Sequence[dict[str, Any
     fig = Figure(figsize=(10.0, 4.4))
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2, sharey=True)
-    panels = ((axes[0], paper.DETECTION, paper.LOSS_PARAMETERS,
+    measured = result["measured_p_em"]
+    p_em = "measured P_em" if measured else f"P_em {params.P_em:.3g} W"
+    panels = ((axes[0], paper.DETECTION, paper.LOSS_PARAMETERS, False,
                "paper: Table up_det_p, param_ranges"),
-              (axes[1], check_rows(rows), params, "this detection table, "
-               f"p_f {params.p_f:.2g}, P_em {params.P_em:.3g} W"))
-    colors = _colors(rows)
-    for ax, table, p, title in panels:
+              (axes[1], result["predictors"], params, measured,
+               f"this detection table, p_f {params.p_f:.2g}, {p_em}"))
+    colors = _colors(result["predictors"])
+    for ax, table, p, own_p_em, title in panels:
         for r in table:
-            y = relative_loss(r["pr_fp"], r["pr_fn"], days * DAY, row_params(r, p))
+            y = relative_loss(r["pr_fp"], r["pr_fn"], days * DAY, row_params(r, p, own_p_em))
             ax.plot(days, np.where(y > 0, y, np.nan), lw=1.5, label=r["predictor"],
-                    color=colors[r["predictor"]],
-                    ls="--" if r["predictor"] == paper.NO_PREDICTOR else "-")
+                    color=colors[r["predictor"]], ls="--" if r["kind"] == "none" else "-")
         ax.set_yscale("log")
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("downtime after a miss, Delta T_nop [d]")
@@ -348,17 +410,17 @@ def loss_figure(result: dict[str, Any], path: Path, rows: Sequence[dict[str, Any
 
 
 def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,
-          params: LossParameters = paper.LOSS_PARAMETERS,
-          max_days: float = 90.0) -> dict[str, Path]:
+          params: LossParameters = paper.LOSS_PARAMETERS, max_days: float = 90.0,
+          measured: bool = False) -> dict[str, Path]:
     """Rank ``rows`` and write ranking.json, ranking.md and the two figures into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    result = rank(rows, params, max_days)
+    result = rank(rows, params, max_days, measured)
     paths = {"json": out / "ranking.json", "markdown": out / "ranking.md"}
     paths["json"].write_text(json.dumps(result, indent=1) + "\n")
     paths["markdown"].write_text(markdown(result))
     paths["fp_fn_curve"] = fp_fn_figure(result, out / "fp_fn_curve.png")
-    paths["loss_over_downtime"] = loss_figure(result, out / "loss_over_downtime.png", rows)
+    paths["loss_over_downtime"] = loss_figure(result, out / "loss_over_downtime.png")
     return paths
 
 
@@ -366,8 +428,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``python -m kiteguard.analysis.ranking TABLE.json --out DIR [loss parameters]``."""
     default = LossParameters()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("table", type=Path, help="detection table (JSON list of rows)")
+    parser.add_argument("table", type=Path,
+                        help="detection table: evaluate's detection.json or a JSON list of rows")
     parser.add_argument("--out", type=Path, required=True, help="folder to write into")
+    parser.add_argument("--measured", action="store_true",
+                        help="p_f of the test study and each predictor's measured P_em (where "
+                             "it has false alarms) instead of --p-f and --p-em")
     parser.add_argument("--p-f", type=float, default=default.p_f,
                         help="rupture probability per cycle (default: the paper's 2e-7)")
     parser.add_argument("--p-em", type=float, default=default.P_em,
@@ -381,12 +447,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--max-days", type=float, default=90.0,
                         help="end of the downtime axis, d (default 90)")
     args = parser.parse_args(argv)
-    rows = json.loads(args.table.read_text())
-    if not isinstance(rows, list):
-        parser.error(f"{args.table}: a detection table is a JSON list of rows")
-    params = LossParameters(p_f=args.p_f, P_em=args.p_em, P_pc=args.p_pc, t_pc=args.t_pc,
-                            E_misc=args.e_misc)
-    for path in write(rows, args.out, params, args.max_days).values():
+    try:
+        rows, p_f_measured = load_table(args.table)
+    except ValueError as err:
+        parser.error(str(err))
+    if args.measured and p_f_measured is None:
+        parser.error(f"{args.table} names no p_f_test_study: --measured needs evaluate's "
+                     "detection.json")
+    params = LossParameters(p_f=p_f_measured if args.measured else args.p_f, P_em=args.p_em,
+                            P_pc=args.p_pc, t_pc=args.t_pc, E_misc=args.e_misc)
+    for path in write(rows, args.out, params, args.max_days, args.measured).values():
         print(path)
     return 0
 

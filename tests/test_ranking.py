@@ -44,26 +44,31 @@ def test_clopper_pearson_intervals() -> None:
     assert rk.confidence_interval(3, None) is None
 
 
-def test_measured_rows_and_parameters(tmp_path: Path) -> None:
+def test_rows_of_other_families_and_own_parameters(tmp_path: Path) -> None:
     ours = [
         {"predictor": "F_t,set+10%", "kind": "threshold", "margin": 0.10, "pr_fp": 0.002,
-         "pr_fn": 0.05, "n_fp_trials": 1000, "n_fn_trials": 40, "n_fp": 2, "n_fn": 2,
-         "pr_fp_cdf": 0.0021, "p_em": 150.0},
-        {"predictor": "svm study-7", "paper": "SVM", "kind": "svm", "pr_fp": 0.0, "pr_fn": 0.1,
+         "pr_fn": 0.05, "n_fp_trials": 1000, "n_fn_trials": 40, "n_false_alarms": 2,
+         "n_missed": 2, "pr_fp_eq": 0.0021, "p_em_W": 150.0},
+        {"predictor": "svm study-7", "paper": "SVM", "pr_fp": 0.0, "pr_fn": 0.1,
          "n_fp_trials": 1000, "n_fn_trials": 40},
         {"predictor": "hgb", "kind": "boosting", "pr_fp": 0.001, "pr_fn": 0.025,
          "n_fp_trials": 1000, "n_fn_trials": 40, "note": "kept"},
     ]
     params = LossParameters(p_f=1e-4, P_pc=3600.0)
+    days = np.array(rk.TABLE_DOWNTIMES_DAYS) * DAY
     result = rk.rank(ours, params, max_days=30.0)
     rows = by_name(result)
     assert rows["svm study-7"]["paper_row"]["pr_fn"] == 0.0079
+    assert rows["svm study-7"]["kind"] == "svm"  # from its name
     assert rows["hgb"]["paper_row"] is None and rows["hgb"]["note"] == "kept"
     threshold = rows["F_t,set+10%"]
-    days = np.array(result["downtimes_days"]) * DAY
-    np.testing.assert_array_equal(threshold["relative_loss"], relative_loss(
+    assert threshold["paper"] == "F_t,set+10%"
+    np.testing.assert_array_equal(threshold["relative_loss"],
+                                  relative_loss(0.002, 0.05, days, params))
+    measured = by_name(rk.rank(ours, params, max_days=30.0, measured=True))
+    np.testing.assert_array_equal(measured["F_t,set+10%"]["relative_loss"], relative_loss(
         0.002, 0.05, days, LossParameters(p_f=1e-4, P_pc=3600.0, P_em=150.0)))
-    np.testing.assert_array_equal(rows["hgb"]["relative_loss"],
+    np.testing.assert_array_equal(measured["hgb"]["relative_loss"],
                                   relative_loss(0.001, 0.025, days, params))
     assert result["loss_parameters"]["p_f"] == 1e-4
     assert threshold["pr_fn_ci"] == pytest.approx(rk.confidence_interval(2, 40))
@@ -71,9 +76,46 @@ def test_measured_rows_and_parameters(tmp_path: Path) -> None:
     paths = rk.write(ours, tmp_path, params, max_days=30.0)
     text = paths["markdown"].read_text()
     assert "Eq. pr_false_pos: 0.21 %" in text and "| hgb | 0.10 % (" in text
-    assert json.loads(paths["json"].read_text())["predictors"][0]["n_fp"] == 2
+    assert json.loads(paths["json"].read_text())["predictors"][0]["n_false_alarms"] == 2
     for key in ("fp_fn_curve", "loss_over_downtime"):
         assert paths[key].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def evaluate_output() -> dict:
+    """A detection.json as ``kiteguard evaluate`` writes it (rows under "predictors")."""
+    def row(name: str, pr_fp: float, pr_fn: float, **extra: object) -> dict:
+        return {"predictor": name, "pr_fp": pr_fp, "pr_fn": pr_fn, "n_fp_trials": 200,
+                "n_fn_trials": 30, "n_false_alarms": round(pr_fp * 200),
+                "n_missed": round(pr_fn * 30), "p_em_W": None, **extra}
+
+    return {"test_study": "/x", "p_f_test_study": 4e-4, "predictors": [
+        row("none", 0.0, 1.0),
+        row("threshold+8%", 0.05, 0.0, pr_fp_eq=0.055, p_em_W=90.0,
+            overrides=["components.monitor.fmu=builtin:monitor",
+                       "components.monitor.parameters.margin=0.08"]),
+        row("threshold+16%", 0.01, 0.2),
+        row("svm-model", 0.0, 0.1)]}
+
+
+def test_evaluate_s_detection_json_and_measured_inputs(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    table = tmp_path / "detection.json"
+    table.write_text(json.dumps(evaluate_output()))
+    assert rk.main([str(table), "--out", str(tmp_path / "out"), "--measured"]) == 0
+    result = json.loads((tmp_path / "out" / "ranking.json").read_text())
+    rows = by_name(result)
+    assert list(rows) == ["none", "threshold+8%", "threshold+16%", "svm-model"]  # none kept
+    assert [(r["kind"], r["margin"], r["paper"]) for r in rows.values()] == [
+        ("none", None, paper.NO_PREDICTOR), ("threshold", 0.08, "F_t,set+8%"),
+        ("threshold", 0.16, "F_t,set+16%"), ("svm", None, "SVM")]
+    assert result["loss_parameters"]["p_f"] == 4e-4 and result["measured_p_em"]
+    assert rows["threshold+8%"]["relative_loss"][0] == pytest.approx(0.05 * 90.0 / 3900.0)
+    assert rows["threshold+8%"]["pr_fp_ci"] == rk.confidence_interval(10, 200)
+    capsys.readouterr()
+    with pytest.raises(SystemExit):  # a plain list has no measured p_f
+        table.write_text(json.dumps(evaluate_output()["predictors"]))
+        rk.main([str(table), "--out", str(tmp_path / "out"), "--measured"])
+    assert "p_f_test_study" in capsys.readouterr().err
 
 
 def test_bad_tables_are_refused() -> None:
@@ -84,6 +126,8 @@ def test_bad_tables_are_refused() -> None:
         rk.rank([row, row])
     with pytest.raises(ValueError, match="no probability"):
         rk.rank([{**row, "pr_fn": 2.0}])
+    with pytest.raises(ValueError, match="nothing to rank"):  # evaluate's row without trials
+        rk.rank([{**row, "pr_fn": None, "n_fn_trials": 0}])
 
 
 def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -98,6 +142,6 @@ def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert result["loss_parameters"]["p_f"] == 1e-6 and result["max_days"] == 10.0
     none = by_name(result)[paper.NO_PREDICTOR]
     assert none["relative_loss"][0] > none["paper_row"]["relative_loss"][0]  # 5x the p_f
-    table.write_text(json.dumps({"rows": PAPER_ROWS}))
+    table.write_text(json.dumps({"rows": PAPER_ROWS}))  # neither a list nor evaluate's
     with pytest.raises(SystemExit):
         rk.main([str(table), "--out", str(tmp_path / "out")])
