@@ -7,8 +7,9 @@ gets one live instance, which every :class:`System` that uses it shares; a
 run starts with ``fmi2Reset`` when the instance has run before.
 
 An FMU is extracted to ``<cache_dir()>/extracted/<content hash>``, the same
-folder in every process, so the models' compiled numba kernels, cached next
-to their sources, are compiled once per FMU rather than once per process.
+folder in every process, so the models' compiled numba kernels, cached per
+source path (:mod:`kiteguard.fmus.numba_cache`), are compiled once per FMU
+rather than once per process.
 """
 
 from __future__ import annotations

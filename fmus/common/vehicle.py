@@ -8,10 +8,9 @@ inertia and aerodynamic fit are the Ampyx AP2 reference model (Malz et al.
 the paper's tables; the propeller and the drum radius are this project's
 choices for the AP2 (see the aircraft model for the propeller).
 
-Numba's cached kernels freeze these numbers when they are compiled, and its
-on-disk cache only notices edits to a kernel's own file: after changing a
-value here, delete the numba cache (``NUMBA_CACHE_DIR`` or the
-``__pycache__`` folders) or the plant keeps the old numbers.
+Numba's cached kernels freeze these numbers when they are compiled; the cache
+folder is keyed on the package's sources (:mod:`..numba_cache`), so an edit
+here reaches every kernel on the next import.
 """
 
 from __future__ import annotations
