@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from ap2_reference import coefficients as table
 from scipy.optimize import fsolve
 from scipy.spatial.transform import Rotation
 
 from kiteguard.fmus.aircraft import model as aircraft_model
-from kiteguard.fmus.aircraft.aero import coefficients
 from kiteguard.fmus.aircraft.model import RigidBodyAircraft
 from kiteguard.fmus.common.vehicle import AREA, JX, JXZ, JY, JZ, MASS
 
@@ -20,7 +20,8 @@ J_B = np.array([[JX, 0.0, JXZ], [0.0, JY, 0.0], [JXZ, 0.0, JZ]])  # kg m2, inert
 
 
 def glide_trim(delta_e: float) -> tuple[float, float, float]:
-    """Longitudinal gliding trim (Va, gamma, alpha) for a fixed elevator, by root-finding.
+    """Longitudinal gliding trim (Va, gamma, alpha) for a fixed elevator, by root-finding on
+    the published AP2 table written out in ``ap2_reference`` (not the model's coefficients).
 
     Body-axis force balance with pitch theta = gamma + alpha, q = 0:
     qbar S CX = m g sin(theta), qbar S CZ = -m g cos(theta), Cm = 0.
@@ -28,7 +29,7 @@ def glide_trim(delta_e: float) -> tuple[float, float, float]:
 
     def residual(x: np.ndarray) -> list[float]:
         va, gamma, alpha = x
-        cx, _, cz, _, cm, _ = coefficients(alpha, 0.0, 0.0, 0.0, 0.0, 0.0, delta_e, 0.0)
+        cx, _, cz, _, cm, _ = table(alpha, de=delta_e)
         theta = gamma + alpha
         weight_ratio = 0.5 * RHO * va * va * AREA / (MASS * G)
         return [weight_ratio * cx - math.sin(theta), weight_ratio * cz + math.cos(theta), cm]
