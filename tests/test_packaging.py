@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from kiteguard.analysis.cli import main
+from kiteguard.analysis.cli import HANDLERS, main
 
-SUBCOMMANDS = ["build", "check", "run", "export-ssp", "ss", "train", "report"]
+SUBCOMMANDS = sorted(HANDLERS)  # every subcommand the command line dispatches
 
 
 @pytest.mark.parametrize("name", ["analysis", "orchestrator", "fmus", "scenarios"])
@@ -19,10 +20,14 @@ def test_no_bare_top_level_package(name: str, tmp_path) -> None:
     assert subprocess.run([sys.executable, "-c", code], cwd=tmp_path).returncode == 0
 
 
-def test_namespaced_packages_import() -> None:
+def test_namespaced_packages_import_from_this_source_tree() -> None:
     import kiteguard.analysis
     import kiteguard.fmus
-    import kiteguard.orchestrator  # noqa: F401
+    import kiteguard.orchestrator
+
+    for package, folder in ((kiteguard.analysis, "analysis"), (kiteguard.fmus, "fmus"),
+                            (kiteguard.orchestrator, "orchestrator")):
+        assert Path(package.__file__).parent.name == folder
 
 
 @pytest.mark.parametrize("command", [[]] + [[c] for c in SUBCOMMANDS])
@@ -35,4 +40,5 @@ def test_help_on_every_subcommand(command: list[str], capsys) -> None:
 
 def test_console_script_installed(tmp_path) -> None:
     out = subprocess.run(["kiteguard", "--help"], capture_output=True, text=True, cwd=tmp_path)
-    assert out.returncode == 0 and "export-ssp" in out.stdout
+    assert out.returncode == 0
+    assert all(name in out.stdout for name in SUBCOMMANDS), out.stdout

@@ -149,8 +149,6 @@ def test_a_dead_worker_is_an_error_and_is_replaced() -> None:
 def test_local_sandboxes_and_dask_agree_bit_for_bit(fmu_dir: Path) -> None:
     """One short AWE run per sample: 1 and 2 local workers and a Dask LocalCluster give
     identical values; a model that cannot be built makes every sample an error."""
-    from distributed import Client, LocalCluster
-
     model = AWEModel("default", (SHORT,), str(fmu_dir))
     assert model.dimension == 30
     u = np.random.default_rng(3).standard_normal((4, 30))
@@ -164,8 +162,10 @@ def test_local_sandboxes_and_dask_agree_bit_for_bit(fmu_dir: Path) -> None:
     assert local.ok.all() and np.all(local.g > 0)
     assert np.array_equal(again.g, local.g[::-1]) and np.array_equal(pair.g, local.g)
     assert not broken.ok.any() and all("model build failed" in e for e in broken.errors)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+    distributed = pytest.importorskip("distributed", reason="the Dask half needs distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
         remote = DaskExecutor(model, client)(u)
     assert np.array_equal(remote.g, local.g)
 
