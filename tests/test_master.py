@@ -47,8 +47,10 @@ def test_noise_channels_carry_theta_at_10_hz(fmu_dir: Path) -> None:
     theta = theta_from_seed(5, 1.0)
     result = system.run(theta=theta)
     eta = np.column_stack([result.signal(f"noise.eta_{c}") for c in "uvw"])
-    # A row at t = k/10 s holds the sample in force for the step just finished.
-    assert np.array_equal(eta[1:], theta[:10]) or np.array_equal(eta[:10], theta[:10])
+    # A row at t = k/10 s (k >= 1) holds the sample in force for the step just finished; the
+    # row at t = 0 the first sample, already applied at the start.
+    assert np.array_equal(eta[1:], theta) and np.array_equal(eta[0], theta[0])
+    assert not np.array_equal(eta[:10], theta)  # the other alignment is not it
     assert samples_needed(1.0) == 10 and theta.shape == (10, 3)
 
 

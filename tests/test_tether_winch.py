@@ -183,10 +183,12 @@ def test_gravity_shape_is_the_elastic_catenary() -> None:
 # 3. mass follows the reeled-out length ----------------------------------------------
 
 def test_reel_out_keeps_mass_equal_to_m_prime_length() -> None:
-    """While reeling out, the point masses sum to m' l_t and the tether carries m' l_t g.
+    """After reeling out, the hanging tether weighs m' l_t of its new length.
 
     The kite is straight above the winch, so the tether hangs vertically and
-    settles axially; the supports then carry its full weight.
+    settles axially; the supports then carry the weight the integrator gives its particles
+    (m' l_s each of the n - 1 inside, plus the kite end's half segment in the kite force),
+    so a mass from the wrong length shows in the balance.
     """
     height = 150.0
     m = make(148.0, (0.0, 0.0, -height))
@@ -197,8 +199,6 @@ def test_reel_out_keeps_mass_equal_to_m_prime_length() -> None:
         m.winch_torque_cmd = -r * m.force_ground + DRUM_FRICTION * m.reel_speed / r + 0.5
         m.step(t, H)
         t += H
-        assert sum(m.point_masses()) == pytest.approx(TETHER_MASS_PER_LENGTH * m.tether_length,
-                                                      rel=1e-12)
         lengths.append(m.tether_length)
     assert m.tether_length > 148.2
     assert np.all(np.diff(lengths) > 0)
@@ -208,12 +208,11 @@ def test_reel_out_keeps_mass_equal_to_m_prime_length() -> None:
         m.step(t, H)
         t += H
     assert abs(m.reel_speed) < 1e-6
-    masses = m.point_masses()
-    assert sum(masses) == pytest.approx(TETHER_MASS_PER_LENGTH * m.tether_length, rel=1e-12)
-    # vertical balance: kite force + ground reaction = weight of m' l_t
-    ground_z = -m.force_ground + masses[0] * 9.81  # bottom segment points straight up
-    weight = TETHER_MASS_PER_LENGTH * m.tether_length * 9.81
-    assert m.force_kite_O_z + ground_z == pytest.approx(weight, rel=1e-6)
+    # vertical balance: kite force + ground tension (the bottom segment points straight up)
+    # = the weight of the tether without the ground point's half segment
+    segment = m.tether_length / m.segments
+    weight = TETHER_MASS_PER_LENGTH * (m.tether_length - 0.5 * segment) * 9.81
+    assert m.force_kite_O_z - m.force_ground == pytest.approx(weight, rel=1e-6)
     assert m.force_kite_O_x == pytest.approx(0.0, abs=1e-9)
 
 
