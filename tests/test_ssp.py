@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
@@ -14,6 +15,7 @@ from kiteguard.analysis.cli import main
 from kiteguard.fmus.common.roles import load_role
 from kiteguard.fmus.common.units import BASE_UNITS
 from kiteguard.orchestrator.interface import derive_wiring, resolve
+from kiteguard.orchestrator.master import System
 from kiteguard.orchestrator.scenario import (
     NOISE_CHANNELS,
     Scenario,
@@ -266,16 +268,27 @@ def test_cli_export_ssp(fmu_dir: Path, tmp_path: Path, write_scenario, capsys) -
 
 
 LIBCOSIM_RUN = """
-import sys
+import json, sys
 from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy._internal import get_last_error_message
 try:
     execution = CosimExecution.from_ssp_file(ssp_path=sys.argv[1], step_size=10_000_000)
 except AssertionError:
     sys.exit("libcosim could not load the package: " + get_last_error_message())
 assert len(execution.slave_infos()) == 3
+observer = CosimObserver.create_last_value()
+execution.add_observer(observer)
+assert execution.step(), get_last_error_message()  # one 0.01 s step
+first = {}
+for name in sys.argv[2].split(","):
+    instance, variable = name.split(".")
+    index = execution.slave_index_from_instance_name(instance)
+    refs = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+    first[name] = observer.last_real_values(index, [refs[variable]])[0]
 assert execution.simulate_until(target_time=2_000_000_000), get_last_error_message()
 assert abs(execution.status().current_time - 2_000_000_000) < 1000
+print(json.dumps(first))
 # libcosim loaded the pythonfmu binaries itself, so the master's exit guard is not there to
 # run pythonfmu's unload hook early (README, known issues): leave before the C runtime's exit.
 import os
@@ -285,7 +298,8 @@ os._exit(0)
 
 
 def test_libcosim_loads_and_runs_the_exported_plant(tmp_path: Path, fmu_dir: Path) -> None:
-    """Another FMI master (libcosim, the Open Simulation Platform's) runs the package.
+    """Another FMI master (libcosim, the Open Simulation Platform's) runs the package and
+    starts from the scenario's state.
 
     libcosim loads no system-level connectors, hence ``noise_inputs=False``; it
     runs in a child process because pythonfmu FMUs instantiate once per process.
@@ -300,6 +314,16 @@ def test_libcosim_loads_and_runs_the_exported_plant(tmp_path: Path, fmu_dir: Pat
     zipfile.ZipFile(out).extractall(folder)
     ssd = ET.parse(folder / SSD_FILE).getroot()
     assert ssd.find("ssd:System/ssd:Connectors", NS) is None
-    done = subprocess.run([sys.executable, "-c", LIBCOSIM_RUN, str(folder)],
+    names = [f"aircraft.{v}" for v in ("position_O_x", "position_O_y", "position_O_z",
+                                        "quat_w", "quat_x", "quat_y", "quat_z", "delta_e")]
+    names += ["wind.wind_O_x", "wind.wind_O_z", "tether_winch.tether_length"]
+    done = subprocess.run([sys.executable, "-c", LIBCOSIM_RUN, str(folder), ",".join(names)],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
+    # after the first step: the package's parameters and bindings reached the FMUs (the later
+    # motion differs: libcosim's tether carries no ground force after that step, ours 78 N)
+    theirs = json.loads(done.stdout.splitlines()[-1])
+    ours = System(load_scenario("tethered_glider", ["stop_time=0.01"]), fmu_dir,
+                  execution="in_process").run()
+    for name in names:
+        assert theirs[name] == pytest.approx(ours.signal(name)[-1], abs=1e-3), name
