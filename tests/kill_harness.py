@@ -106,7 +106,9 @@ def wait_for_no_sandboxes(before: set[int], timeout: float = 10.0) -> set[int]:
 
 
 def sandboxes() -> set[int]:
-    """Pids of the running sandbox processes of this user."""
+    """Pids of the running sandbox processes of this user and this interpreter (sandboxes
+    start as ``sys.executable -m kiteguard.analysis.sandbox``; another checkout's test run on
+    the same machine has its own interpreter and is not counted)."""
     pids = set()
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -118,6 +120,7 @@ def sandboxes() -> set[int]:
         except (OSError, IndexError):
             continue
         if (b"kiteguard.analysis.sandbox" in cmdline and state != "Z"
-                and int(uid) == os.getuid()):
+                and int(uid) == os.getuid()
+                and cmdline.split(b"\0")[0] == os.fsencode(sys.executable)):
             pids.add(int(entry.name))
     return pids

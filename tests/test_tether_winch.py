@@ -382,10 +382,22 @@ def test_parameter_checks() -> None:
     m.segments = 1
     with pytest.raises(ValueError, match="segments"):
         m.initialize()
+    for name in ("drum_radius", "length_min"):
+        m = ParticleTetherWinch()
+        setattr(m, name, 0.0)
+        with pytest.raises(ValueError, match="must be positive"):
+            m.initialize()
+    m = ParticleTetherWinch()
+    m.length_min, m.length0 = 0.5, 0.5  # any positive length is accepted
+    m.kite_position_O_z = -0.4
+    m.initialize()
     m = make(20.0, (0.0, 3.0, -4.0))  # slack: the winch reels in freely
     m.winch_torque_cmd = -1000.0
     with pytest.raises(ValueError, match="length_min"):
         run(m, 5.0)
+    m = make(m.length_min, (0.0, 3.0, -4.0), brake=True)  # at length_min, not below: it steps
+    run(m, 0.1)
+    assert m.tether_length == m.length_min
 
 
 def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
