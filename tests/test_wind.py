@@ -73,10 +73,17 @@ def test_scales_and_intensities_follow_mil_f_8785c() -> None:
     assert L_w == pytest.approx(h_ft * FT) and L_uv == pytest.approx(h_ft / k**1.2 * FT)
     assert sigma_w == pytest.approx(0.1 * 30.0 * 0.514444)
     assert sigma_uv == pytest.approx(sigma_w / k**0.4)
-    for level in (1, 2, 3):
-        assert dryden_scales(1.0, level)[3] == pytest.approx(0.1 * INTENSITY_W20[level])
+    # the published values, not the module's tables: W20 15 / 30 / 45 kt, sigma above
+    # 2000 ft 6.9 / 9.6 / 17.6 ft/s (light, moderate, severe)
+    for level, w20_kt, high_ft_s in ((1, 15.0, 6.9), (2, 30.0, 9.6), (3, 45.0, 17.6)):
+        assert INTENSITY_W20[level] == pytest.approx(w20_kt * 0.514444)
+        assert INTENSITY_SIGMA_HIGH[level] == pytest.approx(high_ft_s * FT)
+        k10 = 0.177 + 0.000823 * 10.0  # below 10 ft the scales stay at their 10 ft values
+        sigma_w10 = 0.1 * w20_kt * 0.514444
+        assert dryden_scales(1.0, level) == pytest.approx(
+            (10.0 / k10**1.2 * FT, 10.0 * FT, sigma_w10 / k10**0.4, sigma_w10))
         assert dryden_scales(3000 * FT, level) == pytest.approx(
-            (1750 * FT, 1750 * FT, INTENSITY_SIGMA_HIGH[level], INTENSITY_SIGMA_HIGH[level]))
+            (1750 * FT, 1750 * FT, high_ft_s * FT, high_ft_s * FT))
         low, high = dryden_scales(1000 * FT, level), dryden_scales(2000 * FT, level)
         mid = dryden_scales(1500 * FT, level)
         assert mid == pytest.approx(tuple(0.5 * (a + b) for a, b in zip(low, high, strict=True)))
