@@ -57,6 +57,21 @@ def test_mean_profile_is_the_log_shear_formula() -> None:
         assert wind.wind_O_z == 0.0
 
 
+@pytest.mark.parametrize(("intensity", "airspeed"), [(0, 25.0), (2, 0.0)])
+def test_no_turbulence_without_intensity_or_airspeed(intensity: int, airspeed: float) -> None:
+    """Intensity 0 (none), or an aircraft at rest in the air (the filters advance with the
+    distance flown): strong noise leaves the wind on the mean profile."""
+    series = turbulence_series(150.0, airspeed, 50, seed=7, intensity=intensity)
+    assert np.all(series == 0.0)
+
+
+def test_defaults_are_the_documented_ones() -> None:
+    """W20 = 9.8 m/s at 20 ft over z0 = 0.15 ft, towards north, moderate turbulence."""
+    wind = make_wind()
+    assert (wind.speed_ref, wind.height_ref, wind.roughness, wind.direction,
+            wind.intensity) == pytest.approx((9.8, 20.0 * 0.3048, 0.15 * 0.3048, 0.0, 2))
+
+
 def test_default_profile_matches_the_papers_shear_figure() -> None:
     """About 10 m/s near the ground rising to about 20 m/s at 1000 m."""
     wind = make_wind()
