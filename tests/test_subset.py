@@ -36,6 +36,7 @@ from kiteguard.analysis.subset import (
     level_cov,
     modified_metropolis,
     monte_carlo,
+    monte_carlo_result,
     subset_simulation,
 )
 
@@ -358,3 +359,15 @@ def test_cli_ss_analytic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert again["p_f"] == summary["p_f"]
     assert again["n_reused_on_resume"] == summary["n_simulations"]
     capsys.readouterr()
+
+
+def test_failure_is_at_or_above_the_threshold_and_one_chain_is_enough() -> None:
+    """g == threshold fails (the convention of the module); n_s p_s = 1 runs one chain, below
+    one chain is refused."""
+    mc = monte_carlo_result(np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.0]), 2.0, 3)
+    assert mc.n_failures == 2 and mc.p_f == pytest.approx(2 / 3)
+    problem = linear(5, 1.0)
+    res = subset_simulation(Vectorised(problem.g), 5, 1.0, 10, seed=1)
+    assert res.levels[0].n_samples == 10 and res.n_evaluations >= 10
+    with pytest.raises(ValueError, match="positive divisor"):
+        subset_simulation(Vectorised(problem.g), 5, 1.0, 5, seed=1)
