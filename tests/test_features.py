@@ -245,3 +245,12 @@ def test_bad_inputs() -> None:
         ft.signal_features(np.zeros((1, 10)), FS, taus=(10,))
     with pytest.raises(ValueError, match="no FFT bin"):
         ft.signal_features(np.zeros((1, 50)), 2.0)
+
+
+def test_the_default_base_features_are_the_papers() -> None:
+    """The paper's 20 base features per signal; time reversal at lags 1, 2, 3 and 10 samples."""
+    names = ft.base_names(ft.DEFAULT_TAUS, ft.DEFAULT_F_HIGH)
+    assert len(names) == 20 and len(set(names)) == 20
+    assert [n for n in names if n.startswith("trev_")] == [
+        "trev_tau1", "trev_tau2", "trev_tau3", "trev_tau10"]
+

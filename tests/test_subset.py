@@ -371,3 +371,17 @@ def test_failure_is_at_or_above_the_threshold_and_one_chain_is_enough() -> None:
     assert res.levels[0].n_samples == 10 and res.n_evaluations >= 10
     with pytest.raises(ValueError, match="positive divisor"):
         subset_simulation(Vectorised(problem.g), 5, 1.0, 5, seed=1)
+
+
+@pytest.mark.parametrize(("beta", "levels"), [(0.5, 1), (3.0, 3)])
+def test_without_crashes_the_exceedance_estimate_is_the_failure_estimate(beta: float,
+                                                                         levels: int) -> None:
+    """p, c.o.v. and its upper bound of ``exceed`` equal the run's own, at one level (the
+    threshold below the level-0 quantile: plain Monte Carlo, gamma 0) and at three."""
+    problem = linear(10, beta)
+    res = subset_simulation(Vectorised(problem.g), 10, beta, 100, seed=3)
+    assert len(res.levels) == levels and res.crash.p == 0.0
+    assert (res.exceed.p, res.exceed.cov, res.exceed.cov_upper) == pytest.approx(
+        (res.p_f, res.cov, res.cov_upper), rel=1e-12)
+    if levels == 1:
+        assert res.cov == pytest.approx(level_cov(res.p_f, 100, 0.0))
