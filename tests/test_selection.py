@@ -161,3 +161,44 @@ def test_nystroem_rbf_matches_exact_svc() -> None:
                                               ("clf", LinearSVC(dual=False))]), X, y, splits)
     assert mcc_nys >= mcc_exact - 0.03
     assert min(mcc_nys, mcc_exact) > mcc_linear + 0.5
+
+
+def test_relative_gain_is_the_papers_stop_criterion() -> None:
+    assert sel.relative_gain(0.5, 0.6) == pytest.approx(0.2)
+    assert sel.relative_gain(-0.5, -0.4) == pytest.approx(0.2)  # relative to |m_{k-1}|
+    assert sel.relative_gain(0.0, 0.3) == pytest.approx(0.3)  # plain difference from 0
+    assert sel.relative_gain(0.8, 0.8) == 0.0
+
+
+def test_whitening_ridge_adds_the_mean_variance_to_the_diagonal() -> None:
+    x = correlated(50, seed=12)
+    cov = np.cov(x, rowvar=False)
+    chol = sel.whitening(x, ridge=0.1)
+    np.testing.assert_allclose(chol @ chol.T, cov + 0.1 * np.mean(np.diag(cov)) * np.eye(3),
+                               rtol=1e-10)
+
+
+def test_smote_oversamples_exactly_one_class_even_by_one_sample() -> None:
+    rng = np.random.default_rng(13)
+    X = rng.normal(size=(60, 2))
+    y = np.r_[np.zeros(40, int), np.ones(10, int), 2 * np.ones(10, int)]
+    with pytest.raises(ValueError, match="one class only"):
+        sel.MahalanobisSMOTE(random_state=0).fit_resample(X, y)
+    _, y_res = sel.MahalanobisSMOTE(sampling_strategy={1: 11}, random_state=0,
+                                    k_neighbors=3).fit_resample(X, y)
+    assert np.sum(y_res == 1) == 11 and len(y_res) == 61
+
+
+def test_defaults_are_the_papers_settings() -> None:
+    """10-fold CV, relative-gain stop at 1e-4, ridge direction alpha 1; the SVM map of 1000
+    Nystroem components (``kiteguard train --components``), C = 1, SMOTE with 5 neighbours."""
+    import inspect
+
+    select = inspect.signature(sel.forward_select).parameters
+    assert (select["n_splits"].default, select["rel_tol"].default, select["alpha"].default) \
+        == (10, 1e-4, 1.0)
+    assert inspect.signature(sel.cv_splits).parameters["n_splits"].default == 10
+    pipe = sel.rbf_pipeline()
+    assert pipe.named_steps["map"].n_components == 1000 and pipe.named_steps["clf"].C == 1.0
+    assert pipe.named_steps["smote"].k_neighbors == 5
+    assert pipe.named_steps["smote"].ridge == 1e-9
