@@ -213,6 +213,8 @@ def test_reel_out_keeps_mass_equal_to_m_prime_length() -> None:
     segment = m.tether_length / m.segments
     weight = TETHER_MASS_PER_LENGTH * (m.tether_length - 0.5 * segment) * 9.81
     assert m.force_kite_O_z - m.force_ground == pytest.approx(weight, rel=1e-6)
+    masses = m.point_masses()  # the helper agrees with what the integrator carries
+    assert (sum(masses) - masses[0]) * 9.81 == pytest.approx(weight, rel=1e-12)
     assert m.force_kite_O_x == pytest.approx(0.0, abs=1e-9)
 
 
