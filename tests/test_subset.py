@@ -385,3 +385,19 @@ def test_without_crashes_the_exceedance_estimate_is_the_failure_estimate(beta: f
         (res.p_f, res.cov, res.cov_upper), rel=1e-12)
     if levels == 1:
         assert res.cov == pytest.approx(level_cov(res.p_f, 100, 0.0))
+
+
+def test_records_say_where_each_sample_came_from(tmp_path: Path) -> None:
+    """Level 0: parent and origin -1, chain = id; in a chain: the parent is an earlier state of
+    the same chain or its seed, the origin a state of an earlier level."""
+    problem = linear(5, 2.0)
+    result, _ = run_study(tmp_path, Vectorised(problem.g), 5, 2.0, n_per_level=20, seed=4)
+    records = {r["id"]: r for r in map(json.loads,
+                                       (tmp_path / "records.jsonl").read_text().splitlines())}
+    assert len(records) == result.n_evaluations
+    for i, r in records.items():
+        if r["level"] == 0:
+            assert (r["parent"], r["origin"], r["chain"], r["step"]) == (-1, -1, i, 0)
+        else:
+            assert 0 <= r["origin"] <= r["parent"] < i
+            assert records[r["origin"]]["level"] < r["level"]
