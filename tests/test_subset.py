@@ -401,3 +401,9 @@ def test_records_say_where_each_sample_came_from(tmp_path: Path) -> None:
         else:
             assert 0 <= r["origin"] <= r["parent"] < i
             assert records[r["origin"]]["level"] < r["level"]
+    run_study(tmp_path / "mc", Vectorised(problem.g), 5, 2.0, method="monte_carlo",
+              n_samples=30, seed=4)
+    mc = [json.loads(line) for line in (tmp_path / "mc" / "records.jsonl").read_text()
+          .splitlines()]
+    assert sorted((r["id"], r["parent"], r["origin"], r["level"]) for r in mc) == \
+        [(i, -1, -1, 0) for i in range(30)]
