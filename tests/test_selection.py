@@ -202,3 +202,4 @@ def test_defaults_are_the_papers_settings() -> None:
     assert pipe.named_steps["map"].n_components == 1000 and pipe.named_steps["clf"].C == 1.0
     assert pipe.named_steps["smote"].k_neighbors == 5
     assert pipe.named_steps["smote"].ridge == 1e-9
+    assert sel.MahalanobisSMOTE().k_neighbors == 5 and sel.MahalanobisSMOTE().ridge == 0.0
