@@ -36,6 +36,7 @@ from kiteguard.analysis.subset import (
     level_cov,
     modified_metropolis,
     monte_carlo,
+    monte_carlo_result,
     subset_simulation,
 )
 
@@ -358,3 +359,51 @@ def test_cli_ss_analytic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert again["p_f"] == summary["p_f"]
     assert again["n_reused_on_resume"] == summary["n_simulations"]
     capsys.readouterr()
+
+
+def test_failure_is_at_or_above_the_threshold_and_one_chain_is_enough() -> None:
+    """g == threshold fails (the convention of the module); n_s p_s = 1 runs one chain, below
+    one chain is refused."""
+    mc = monte_carlo_result(np.array([1.0, 2.0, 3.0]), np.array([1.0, 2.0, 3.0]), 2.0, 3)
+    assert mc.n_failures == 2 and mc.p_f == pytest.approx(2 / 3)
+    problem = linear(5, 1.0)
+    res = subset_simulation(Vectorised(problem.g), 5, 1.0, 10, seed=1)
+    assert res.levels[0].n_samples == 10 and res.n_evaluations >= 10
+    with pytest.raises(ValueError, match="positive divisor"):
+        subset_simulation(Vectorised(problem.g), 5, 1.0, 5, seed=1)
+
+
+@pytest.mark.parametrize(("beta", "levels"), [(0.5, 1), (3.0, 3)])
+def test_without_crashes_the_exceedance_estimate_is_the_failure_estimate(beta: float,
+                                                                         levels: int) -> None:
+    """p, c.o.v. and its upper bound of ``exceed`` equal the run's own, at one level (the
+    threshold below the level-0 quantile: plain Monte Carlo, gamma 0) and at three."""
+    problem = linear(10, beta)
+    res = subset_simulation(Vectorised(problem.g), 10, beta, 100, seed=3)
+    assert len(res.levels) == levels and res.crash.p == 0.0
+    assert (res.exceed.p, res.exceed.cov, res.exceed.cov_upper) == pytest.approx(
+        (res.p_f, res.cov, res.cov_upper), rel=1e-12)
+    if levels == 1:
+        assert res.cov == pytest.approx(level_cov(res.p_f, 100, 0.0))
+
+
+def test_records_say_where_each_sample_came_from(tmp_path: Path) -> None:
+    """Level 0: parent and origin -1, chain = id; in a chain: the parent is an earlier state of
+    the same chain or its seed, the origin a state of an earlier level."""
+    problem = linear(5, 2.0)
+    result, _ = run_study(tmp_path, Vectorised(problem.g), 5, 2.0, n_per_level=20, seed=4)
+    records = {r["id"]: r for r in map(json.loads,
+                                       (tmp_path / "records.jsonl").read_text().splitlines())}
+    assert len(records) == result.n_evaluations
+    for i, r in records.items():
+        if r["level"] == 0:
+            assert (r["parent"], r["origin"], r["chain"], r["step"]) == (-1, -1, i, 0)
+        else:
+            assert 0 <= r["origin"] <= r["parent"] < i
+            assert records[r["origin"]]["level"] < r["level"]
+    run_study(tmp_path / "mc", Vectorised(problem.g), 5, 2.0, method="monte_carlo",
+              n_samples=30, seed=4)
+    mc = [json.loads(line) for line in (tmp_path / "mc" / "records.jsonl").read_text()
+          .splitlines()]
+    assert sorted((r["id"], r["parent"], r["origin"], r["level"]) for r in mc) == \
+        [(i, -1, -1, 0) for i in range(30)]
