@@ -13,12 +13,12 @@ pytest.importorskip("imblearn")
 from synthetic import synthetic_windows  # noqa: E402
 
 from kiteguard.analysis import train as tr  # noqa: E402
-from kiteguard.fmus.monitor.features import extract  # noqa: E402
+from kiteguard.analysis.predictor import stack_windows  # noqa: E402
 from kiteguard.orchestrator.master import System  # noqa: E402
 from kiteguard.orchestrator.scenario import load_scenario  # noqa: E402
 
 FS, N = 10.0, 50  # the model's sample rate and window (5 s), the scenario's logging interval
-COLUMNS = {"F_t": "tether_winch.force_ground", "a_z_tau": "aircraft.a_z_tau"}
+COLUMNS = {"F_t": "tether_winch.force_kite", "a_z_tau": "aircraft.a_z_tau"}
 
 
 def test_svm_monitor_fmu_scores_the_run_as_the_offline_model(tmp_path: Path,
@@ -40,9 +40,8 @@ def test_svm_monitor_fmu_scores_the_run_as_the_offline_model(tmp_path: Path,
     ends = np.arange(N - 1, len(score))
     windows_of_run = {s: np.stack([run.signal(c)[k - N + 1:k + 1] for k in ends])
                       for s, c in COLUMNS.items()}
-    names, X = extract(windows_of_run, FS)
-    X = X[:, [names.index(f) for f in result.model.features]]
-    offline = -result.pipeline.decision_function(X)
+    offline = -result.pipeline.decision_function(stack_windows(windows_of_run,
+                                                                result.model.signals))
     np.testing.assert_allclose(score[ends], offline, rtol=0, atol=1e-9)
     assert np.array_equal(flag[ends] > 0.5, offline > 0)
     assert np.ptp(offline) > 0  # the score moves with the run
