@@ -2,7 +2,8 @@
 
 A *predictor* is a monitor component whose ``upset_flag`` drives the controller's
 avoidance manoeuvre (paper Sec. "Upset condition avoidance"): ``none`` (no monitor),
-``threshold:Q`` (the paper's F_t > (1 + Q) F_set,traction) or ``svm:MODEL`` (a model
+``threshold:Q`` (the paper's F_t > (1 + Q) F_set,traction), ``extrapolated:Q:T`` (the
+same rule on F_t + T dF_t/dt, a family beyond the paper's) or ``svm:MODEL`` (a model
 file of ``kiteguard train``). Each is judged on the same system, the scenario and
 overrides of an independent test study (a subset simulation with its own seed, never
 used in training, as the paper insists):
@@ -69,7 +70,8 @@ class Predictor:
 
 
 def parse_predictor(spec: str, force_set_traction: float) -> Predictor:
-    """``none``, ``threshold:Q`` (Q a fraction: 0.08) or ``svm:MODEL`` (model.json or folder)."""
+    """``none``, ``threshold:Q`` (Q a fraction: 0.08), ``extrapolated:Q:T`` (T in s) or
+    ``svm:MODEL`` (model.json or its folder)."""
     kind, _, arg = spec.partition(":")
     if kind == "none" and not arg:
         return Predictor("none")
@@ -83,6 +85,16 @@ def parse_predictor(spec: str, force_set_traction: float) -> Predictor:
         return Predictor(f"threshold+{100 * q:g}%", monitor + (
             f"{MONITOR}parameters.margin={q!r}",
             f"{MONITOR}parameters.force_set_traction={force_set_traction!r}"), q)
+    if kind == "extrapolated":
+        try:
+            q, lead = (float(x) for x in arg.split(":"))
+        except ValueError:
+            raise StudyError(f"predictor {spec!r}: expected extrapolated:Q:T, e.g. "
+                             "extrapolated:0.12:0.5") from None
+        return Predictor(f"extrapolated+{100 * q:g}%-{lead:g}s", monitor + (
+            f"{MONITOR}parameters.margin={q!r}",
+            f"{MONITOR}parameters.force_set_traction={force_set_traction!r}",
+            f"{MONITOR}parameters.lead_time={lead!r}"))
     if kind == "svm":
         path = Path(arg)
         path = path / "model.json" if path.is_dir() else path
@@ -90,7 +102,8 @@ def parse_predictor(spec: str, force_set_traction: float) -> Predictor:
             raise StudyError(f"predictor {spec!r}: no model file {path}")
         return Predictor(f"svm-{path.resolve().parent.name}", monitor + (
             f"{MONITOR}parameters.model_path={json.dumps(str(path.resolve()))}",))
-    raise StudyError(f"predictor {spec!r}: expected none, threshold:Q or svm:MODEL")
+    raise StudyError(f"predictor {spec!r}: expected none, threshold:Q, extrapolated:Q:T or "
+                     "svm:MODEL")
 
 
 def test_ruptures(study: Path) -> tuple[dict[str, Any], list[tuple[int, np.ndarray]]]:

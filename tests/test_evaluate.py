@@ -37,7 +37,11 @@ def test_predictor_specs() -> None:
     p = parse_predictor("threshold:0.12", 1500.0)
     assert p.name == "threshold+12%" and p.margin == 0.12
     assert "components.monitor.parameters.force_set_traction=1500.0" in p.overrides
+    e = parse_predictor("extrapolated:0.16:0.5", 1600.0)
+    assert e.name == "extrapolated+16%-0.5s" and e.margin is None  # Eq. pr_false_pos: no
+    assert "components.monitor.parameters.lead_time=0.5" in e.overrides
     for bad, words in (("threshold:x", "must be a number"), ("svm:/no/such", "no model file"),
+                       ("extrapolated:0.1", "expected extrapolated:Q:T"),
                        ("gbm:1", "expected none")):
         with pytest.raises(StudyError, match=words):
             parse_predictor(bad, 1600.0)

@@ -45,3 +45,32 @@ def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
     for layout, names in ((inputs, Monitor.INPUTS), (outputs, Monitor.OUTPUTS)):
         for start, block in layout.items():
             assert names[start:start + len(block)] == block
+
+
+def test_extrapolating_threshold_warns_of_a_fast_rise_by_its_lead_time() -> None:
+    """F_t rising at 500 N/s: with a lead time of 0.4 s the rule sees F_t + 0.4 s x the
+    filtered rate (first order, 10 rad/s); lead time 0 is the paper's rule, bit for bit."""
+    import math
+
+    h, slope, threshold = 0.01, 500.0, (1.0 + 0.1) * 1600.0
+    monitors = []
+    for lead in (0.0, 0.4):
+        m = Monitor()
+        m.margin, m.force_set_traction, m.lead_time, m.rate_bandwidth = 0.1, 1600.0, lead, 10.0
+        m.flight_mode, m.tether_force_kite = TRACTION, 1000.0
+        m.initialize()
+        monitors.append(m)
+    first = {}
+    for k in range(1, 201):  # 2 s: 1000 -> 2000 N
+        f = 1000.0 + slope * k * h
+        for m in monitors:
+            m.tether_force_kite = f
+            m.step((k - 1) * h, h)
+            if m.upset_flag:
+                first.setdefault(m.lead_time, k * h)
+        paper, lead = monitors
+        assert paper.upset_score == f / threshold - 1.0
+        rate = slope * (1.0 - math.exp(-10.0 * k * h))  # the discrete filter's exact response
+        assert lead.upset_score == pytest.approx((f + 0.4 * rate) / threshold - 1.0, rel=1e-12)
+    # F_t passes 1760 N after 1.52 s; the extrapolation sees it 0.4 s earlier (rate settled)
+    assert 1.52 <= first[0.0] <= 1.53 and first[0.0] - first[0.4] == pytest.approx(0.4, abs=0.011)

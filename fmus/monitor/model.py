@@ -11,6 +11,12 @@ flag clear. It refers to the traction set point, not the current one, so the
 lowered set point of the avoidance manoeuvre (10 N, which the hanging tether
 alone exceeds) or of the retraction cannot hold the flag.
 
+``lead_time`` T > 0 (default 0, the paper's rule) makes it an *extrapolating*
+threshold, a predictor family beyond the paper's: the rule is applied to the
+force expected T ahead, F_t + T dF_t/dt, with the rate the backward difference
+of F_t over each step, low-passed at ``rate_bandwidth``. It warns earlier of a
+fast rise (the ruptures of a gust) without lowering the threshold for slow ones.
+
 ``model_path`` set: the SVM predictor of a model file written by
 ``analysis/train.py`` (read by :mod:`.svm`, numpy only). The monitor keeps
 a ring buffer of the last window of every signal the selected features
@@ -68,7 +74,7 @@ _GRID_TOL = 1e-6  # a time is on the sample grid when |t f_s - round(t f_s)| is 
 # Positions in the role arrays (contract order, tests/test_monitor.py checks them).
 IN_WIND, IN_DIRECTION, IN_FORCE, IN_FORCE_SET, IN_MODE = 0, 3, 5, 8, 9
 OUT_FLAG, OUT_SCORE = 0, 1
-MARGIN, REFERENCE = range(2)  # the settings array
+MARGIN, REFERENCE, LEAD, BANDWIDTH = range(4)  # the settings array
 
 
 class Monitor(Ports):
@@ -83,6 +89,10 @@ class Monitor(Ports):
         Parameter("force_set_traction", 1600.0, "N", "the traction set point F_set,traction "
                   "the threshold (1 + q) F_set,traction refers to (the controller's "
                   "force_set_traction)", minimum=1e-6, maximum=1e6),
+        Parameter("lead_time", 0.0, "s", "threshold predictor: apply the rule to F_t + "
+                  "lead_time dF_t/dt (0: the paper's rule on F_t)", minimum=0.0, maximum=100.0),
+        Parameter("rate_bandwidth", 10.0, "rad/s", "low-pass of the F_t rate the "
+                  "extrapolation uses", minimum=1e-3, maximum=1e6),
     )
 
     def __init__(self) -> None:
@@ -92,10 +102,12 @@ class Monitor(Ports):
         self._svm: SvmModel | None = None
 
     def initialize(self) -> None:
-        self._settings = np.array([self.margin, self.force_set_traction], dtype=float)
+        self._settings = np.array([self.margin, self.force_set_traction, self.lead_time,
+                                   self.rate_bandwidth], dtype=float)
         if not self.model_path:
             self._svm = None
-            _threshold(self.inputs, self.outputs, self._settings)
+            self._rate = np.array([self.inputs[IN_FORCE], 0.0])  # last F_t, filtered rate
+            _threshold(self.inputs, self.outputs, self._settings, self._rate, 0.0)
             return
         svm = load_model(self.model_path)
         self._signals = svm.used_signals()
@@ -133,7 +145,7 @@ class Monitor(Ports):
 
     def step(self, t: float, h: float) -> None:
         if self._svm is None:
-            _threshold(self.inputs, self.outputs, self._settings)
+            _threshold(self.inputs, self.outputs, self._settings, self._rate, h)
             return
         self._predict(t, h, self._svm)
 
@@ -178,11 +190,22 @@ class Monitor(Ports):
 
 
 @njit(cache=True)
-def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray) -> None:
-    """Threshold predictor: score F_t / ((1 + q) F_set,traction) - 1, flag while positive."""
+def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray,
+               rate: np.ndarray, h: float) -> None:
+    """Threshold predictor: score F / ((1 + q) F_set,traction) - 1, flag while positive.
+
+    F = F_t + T dF_t/dt (T = ``lead_time``; ``rate`` holds the last F_t and the
+    filtered rate, advanced over the step h > 0).
+    """
+    force = inputs[IN_FORCE]
+    if h > 0.0:
+        raw = (force - rate[0]) / h
+        rate[1] += (1.0 - math.exp(-settings[BANDWIDTH] * h)) * (raw - rate[1])
+        rate[0] = force
     score = -1.0
     if round(inputs[IN_MODE]) in FIGURE_OF_EIGHT_MODES:
-        score = inputs[IN_FORCE] / ((1.0 + settings[MARGIN]) * settings[REFERENCE]) - 1.0
+        expected = force + settings[LEAD] * rate[1]
+        score = expected / ((1.0 + settings[MARGIN]) * settings[REFERENCE]) - 1.0
     outputs[OUT_SCORE] = score
     outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
 
