@@ -48,8 +48,9 @@ def test_kernel_reads_and_writes_the_role_arrays_in_contract_order() -> None:
 
 
 def test_extrapolating_threshold_warns_of_a_fast_rise_by_its_lead_time() -> None:
-    """F_t rising at 500 N/s: with a lead time of 0.4 s the rule sees F_t + 0.4 s x the
-    filtered rate (first order, 10 rad/s); lead time 0 is the paper's rule, bit for bit."""
+    """F_t rising at 500 N/s: above F_set,traction (1600 N) and with a lead time of 0.4 s the
+    rule sees F_t + 0.4 s x the filtered rate (first order, 10 rad/s), below it F_t; lead
+    time 0 is the paper's rule, bit for bit."""
     import math
 
     h, slope, threshold = 0.01, 500.0, (1.0 + 0.1) * 1600.0
@@ -71,6 +72,8 @@ def test_extrapolating_threshold_warns_of_a_fast_rise_by_its_lead_time() -> None
         paper, lead = monitors
         assert paper.upset_score == f / threshold - 1.0
         rate = slope * (1.0 - math.exp(-10.0 * k * h))  # the discrete filter's exact response
-        assert lead.upset_score == pytest.approx((f + 0.4 * rate) / threshold - 1.0, rel=1e-12)
-    # F_t passes 1760 N after 1.52 s; the extrapolation sees it 0.4 s earlier (rate settled)
-    assert 1.52 <= first[0.0] <= 1.53 and first[0.0] - first[0.4] == pytest.approx(0.4, abs=0.011)
+        expected = f + 0.4 * rate if f > 1600.0 else f
+        assert lead.upset_score == pytest.approx(expected / threshold - 1.0, rel=1e-12)
+    # F_t passes 1760 N after 1.52 s; the extrapolation fires as soon as it passes 1600 N
+    # (1.2 s), since it is heading past 1760 N within 0.4 s
+    assert 1.52 <= first[0.0] <= 1.53 and 1.2 <= first[0.4] <= 1.21

@@ -12,10 +12,13 @@ lowered set point of the avoidance manoeuvre (10 N, which the hanging tether
 alone exceeds) or of the retraction cannot hold the flag.
 
 ``lead_time`` T > 0 (default 0, the paper's rule) makes it an *extrapolating*
-threshold, a predictor family beyond the paper's: the rule is applied to the
-force expected T ahead, F_t + T dF_t/dt, with the rate the backward difference
-of F_t over each step, low-passed at ``rate_bandwidth``. It warns earlier of a
-fast rise (the ruptures of a gust) without lowering the threshold for slow ones.
+threshold, a predictor family beyond the paper's: once F_t is above the traction
+set point, the rule is applied to the force expected T ahead, F_t + T dF_t/dt,
+with the rate the backward difference of F_t over each step, low-passed at
+``rate_bandwidth``. It warns earlier of a fast rise above the set point (the
+ruptures of a gust) without lowering the threshold for slow ones; below the set
+point (the tension building up at the start of a transition) it is the paper's
+rule.
 
 ``model_path`` set: the SVM predictor of a model file written by
 ``analysis/train.py`` (read by :mod:`.svm`, numpy only). The monitor keeps
@@ -194,8 +197,8 @@ def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray,
                rate: np.ndarray, h: float) -> None:
     """Threshold predictor: score F / ((1 + q) F_set,traction) - 1, flag while positive.
 
-    F = F_t + T dF_t/dt (T = ``lead_time``; ``rate`` holds the last F_t and the
-    filtered rate, advanced over the step h > 0).
+    F = F_t + T dF_t/dt above the traction set point, else F_t (T = ``lead_time``;
+    ``rate`` holds the last F_t and the filtered rate, advanced over the step h > 0).
     """
     force = inputs[IN_FORCE]
     if h > 0.0:
@@ -204,7 +207,7 @@ def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray,
         rate[0] = force
     score = -1.0
     if round(inputs[IN_MODE]) in FIGURE_OF_EIGHT_MODES:
-        expected = force + settings[LEAD] * rate[1]
+        expected = force + settings[LEAD] * rate[1] if force > settings[REFERENCE] else force
         score = expected / ((1.0 + settings[MARGIN]) * settings[REFERENCE]) - 1.0
     outputs[OUT_SCORE] = score
     outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
