@@ -12,13 +12,12 @@ tether-aircraft coupling (measured: 137 N at 0.6 s, then 46 N max and 4.0 N RMS,
 and 3.4 steps' worth; peak force 1622.5 N against 1620.2 N).
 
 libcosim extracts the FMUs to a new folder per run, where numba compiles every kernel again:
-the test takes 25-70 s, most of it compiling, so it runs only with KITEGUARD_LIBCOSIM_CYCLE=1
-(``KITEGUARD_LIBCOSIM_CYCLE=1 pytest tests/test_fmi_libcosim.py``).
+the test takes 25-85 s, most of it compiling (37 s on a quiet 2-core machine). It is part of
+the suite; the CI run stays well inside its budget with it (about 10 min of 20).
 """
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import zipfile
@@ -34,8 +33,6 @@ from kiteguard.orchestrator.ssp import export_ssp
 STEP = 0.01  # s, the scenario's base step and libcosim's
 STEPS_WORTH = 5  # the bounds, in steps' worth of the force's change (measured: 2.8, 3.4)
 SETTLE = 1.0  # s, start transient left out of the bounds
-pytestmark = pytest.mark.skipif(not os.environ.get("KITEGUARD_LIBCOSIM_CYCLE"),
-                                reason="25-70 s: set KITEGUARD_LIBCOSIM_CYCLE=1 to run it")
 
 LIBCOSIM_RUN = """
 import os, sys
