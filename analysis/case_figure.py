@@ -27,7 +27,7 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .evaluate import parse_predictor, test_ruptures  # noqa: E402
+from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
 
 WINDOW = 25.0  # s of flight shown before the break point (and 10 s after)
 
@@ -53,7 +53,6 @@ def tangential_attitude(position_o: np.ndarray, quat: np.ndarray) -> tuple[np.nd
 
 def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[str, Any]:
     """The two runs of one test rupture: ``{"id", "threshold", "without", "with"}``."""
-    from kiteguard.fmus.controller.model import PumpingCycleController
     from kiteguard.orchestrator.master import System
     from kiteguard.orchestrator.scenario import load_scenario
 
@@ -66,11 +65,7 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
         raise ValueError(f"{study}: record {key} is no rupture (ruptures: {sorted(by_id)})")
     problem = summary["problem"]
     overrides = list(problem.get("overrides") or ())
-    scenario = load_scenario(problem["file"], overrides)
-    defaults = {p.name: p.default for p in PumpingCycleController.PARAMETERS}
-    f_trac = float(scenario.components["controller"].parameters.get(
-        "force_set_traction", defaults["force_set_traction"]))
-    spec = parse_predictor(predictor, f_trac)
+    spec = parse_predictor(predictor, traction_set_point(problem["file"], overrides))
     theta = np.asarray(by_id[key]).reshape(-1, 3)
     runs = {}
     for label, extra in (("without", ()), ("with", spec.overrides)):

@@ -46,7 +46,8 @@ def _signals(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
-def _runner_args(p: argparse.ArgumentParser, default_workers: str) -> None:
+def _where_args(p: argparse.ArgumentParser, default_workers: str) -> None:
+    """--workers or --scheduler, and --resume: where the runs go, and continuing a study."""
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None,
                        help=f"local worker processes (default: {default_workers})")
@@ -54,6 +55,10 @@ def _runner_args(p: argparse.ArgumentParser, default_workers: str) -> None:
                        help="Dask scheduler address, e.g. tcp://host:8786")
     p.add_argument("--resume", action="store_true",
                    help="continue the study in --out without re-running recorded evaluations")
+
+
+def _runner_args(p: argparse.ArgumentParser, default_workers: str) -> None:
+    _where_args(p, default_workers)
     p.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
                    help="wall-time limit of one run: a run that takes longer is killed and "
                         "recorded as a time-out (default: none)")
@@ -77,7 +82,8 @@ def add_ss(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                        description="Estimate a failure probability by subset simulation and "
                                    "write DIR/settings.json, records.jsonl, theta/, levels.json, "
                                    "summary.json and ccdf.json/.png. A scenario gives g = max "
-                                   "tether force (failure at 2000 N; a crash is a failure of "
+                                   "of its upset signal (default the tether force at the "
+                                   "aircraft, failure above 2000 N; a crash is a failure of "
                                    "its own kind); a file with a 'problem:' key is an analytic "
                                    "reference problem (see scenarios/ss_linear.yaml).")
     p.add_argument("file", help="scenario or analytic problem YAML, or a built-in scenario")
@@ -179,19 +185,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("test_study", type=Path, help="folder of a finished 'kiteguard ss' study")
     p.add_argument("--out", type=Path, required=True, help="evaluation directory")
     p.add_argument("--predictor", action="append", default=None, metavar="SPEC",
-                   help="none, threshold:Q (F_t > (1 + Q) F_set,traction) or svm:MODEL_DIR; "
-                        "repeat for several (default: the paper's threshold:0.08 ... 0.16)")
+                   help="none, threshold:Q (F_t > (1 + Q) F_set,traction), extrapolated:Q:T "
+                        "(the same on F_t + T dF_t/dt) or svm:MODEL_DIR; repeat for several "
+                        "(default: the paper's threshold:0.08 ... 0.16)")
     p.add_argument("--fp-seeds", type=int, default=200,
                    help="nominal cycles flown for the false alarms (default 200; the paper 2e4)")
     p.add_argument("--first-seed", type=int, default=1_000_000,
                    help="first seed of the nominal cycles (default 1000000)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help="local worker processes (default: all cores)")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="Dask scheduler address, e.g. tcp://host:8786")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the evaluation in --out without re-running recorded runs")
+    _where_args(p, "all cores")
     _fmu_dir_arg(p)
 
     p = sub.add_parser("train", help="train the SVM upset predictor on result CSVs",

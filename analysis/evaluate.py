@@ -106,6 +106,18 @@ def parse_predictor(spec: str, force_set_traction: float) -> Predictor:
                      "svm:MODEL")
 
 
+def traction_set_point(scenario: str, overrides: Sequence[str]) -> float:
+    """F_set,traction of the scenario's controller (its parameter, else the default): what a
+    threshold predictor's rule refers to."""
+    from kiteguard.fmus.common.parameters import defaults
+    from kiteguard.fmus.controller.model import PumpingCycleController
+    from kiteguard.orchestrator.scenario import load_scenario
+
+    controller = load_scenario(scenario, list(overrides)).components["controller"].parameters
+    return float(controller.get("force_set_traction",
+                                defaults(PumpingCycleController.PARAMETERS)["force_set_traction"]))
+
+
 def test_ruptures(study: Path) -> tuple[dict[str, Any], list[tuple[int, np.ndarray]]]:
     """The test study's summary and its ruptures: (id, u) of the ok records with g >= threshold."""
     summary_path = study / "summary.json"
@@ -164,9 +176,6 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     Writes ``out/detection.json`` (one row per predictor, "none" first) and
     ``out/detection.md``; returns the rows.
     """
-    from kiteguard.fmus.controller.model import PumpingCycleController
-    from kiteguard.orchestrator.scenario import load_scenario
-
     from .executors import AWEModel
 
     study, out = Path(study), Path(out)
@@ -174,9 +183,7 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     problem = summary["problem"]
     scenario, overrides = problem["file"], tuple(problem.get("overrides") or ())
     threshold, signal = float(summary["threshold"]), problem["signal"]
-    controller = load_scenario(scenario, list(overrides)).components["controller"].parameters
-    defaults = {p.name: p.default for p in PumpingCycleController.PARAMETERS}
-    f_trac = float(controller.get("force_set_traction", defaults["force_set_traction"]))
+    f_trac = traction_set_point(scenario, overrides)
     parsed = [parse_predictor("none", f_trac)] + [
         parse_predictor(s, f_trac) for s in predictors if s != "none"]
     if len({p.slug for p in parsed}) != len(parsed):
