@@ -63,14 +63,15 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
     from kiteguard.orchestrator.scenario import load_scenario
 
     out = Path(out)
-    signal, limit = load_scenario(str(scenario), list(overrides)).upset
-    threshold = limit if threshold is None else threshold
+    upset = load_scenario(str(scenario), list(overrides)).upset
+    threshold = upset.threshold if threshold is None else threshold
     settings = {"scenario": str(scenario), "overrides": list(overrides),
-                "first_seed": first_seed, "seeds": seeds, "signal": signal, "threshold": threshold,
+                "first_seed": first_seed, "seeds": seeds, "signal": upset.signal,
+                "upset": upset.to_json(), "threshold": threshold,
                 "keep_csv": keep_csv, "signals": list(signals) if signals else None,
                 "timeout_s": timeout}
     journal = Journal(out, settings, resume)
-    model = AWEModel(str(scenario), tuple(overrides), fmu_dir, signal=signal, keep_csv=keep_csv,
+    model = AWEModel(str(scenario), tuple(overrides), fmu_dir, upset=upset, keep_csv=keep_csv,
                      csv_dir=str((out / CSV_DIR).resolve()), threshold=threshold,
                      signals=tuple(signals) if signals else None, execution=execution)
     model.check()

@@ -39,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from kiteguard.orchestrator.upset import Upset
+
 from .runner import (
     MAX_ERROR_FRACTION,
     Journal,
@@ -48,6 +50,7 @@ from .runner import (
     run_ensemble,
     write_json,
 )
+from .segmentation import study_upset
 from .subset import CRASH, OK, Sample
 
 MONITOR = "components.monitor."
@@ -182,7 +185,8 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     summary, ruptures = test_ruptures(study)
     problem = summary["problem"]
     scenario, overrides = problem["file"], tuple(problem.get("overrides") or ())
-    threshold, signal = float(summary["threshold"]), problem["signal"]
+    threshold = float(summary["threshold"])
+    upset = study_upset(study) or Upset()
     f_trac = traction_set_point(scenario, overrides)
     parsed = [parse_predictor("none", f_trac)] + [
         parse_predictor(s, f_trac) for s in predictors if s != "none"]
@@ -194,12 +198,12 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
                 for i in range(fp_seeds)]
     flown: dict[str, dict[str, dict[int, dict[str, Any]]]] = {}
     for p in parsed:
-        model = AWEModel(scenario, overrides + p.overrides, fmu_dir, signal=signal,
+        model = AWEModel(scenario, overrides + p.overrides, fmu_dir, upset=upset,
                          threshold=threshold)
         model.check()
         base = {"test_study": str(study.resolve()), "scenario": scenario,
                 "overrides": list(overrides), "predictor": p.name,
-                "predictor_overrides": list(p.overrides), "signal": signal,
+                "predictor_overrides": list(p.overrides), "upset": upset.to_json(),
                 "threshold": threshold}
         flown[p.name] = {
             "fn": _fly(out / p.slug / "fn", {**base, "part": "misses"}, model, fn_items,
@@ -212,7 +216,7 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     rows = detection_table(parsed, flown, threshold, summary, max_error_fraction)
     write_json(out / "detection.json", {
         "test_study": str(study.resolve()), "scenario": scenario, "overrides": list(overrides),
-        "signal": signal, "threshold": threshold, "p_f_test_study": summary["p_f"],
+        "upset": upset.to_json(), "threshold": threshold, "p_f_test_study": summary["p_f"],
         "fp_seeds": fp_seeds, "first_seed": first_seed, "force_set_traction": f_trac,
         "predictors": rows})
     (out / "detection.md").write_text(markdown(rows))

@@ -14,12 +14,12 @@ and give the same outcomes bit for bit. ``timeout`` is the per-sample
 wall-time limit (s): a run that takes longer is killed and recorded as a
 time-out.
 
-How an AWE run becomes an outcome (:meth:`AWEModel.build`): ``g`` is the
-maximum of the logged signal (the scenario's ``upset`` signal; default the tether
-force at the aircraft) over the rows logged; status ``crash`` if the master reports a
-physical crash (``crashed``: ground contact, or a logged altitude at or below 0), else
-``ok`` if the run completed, else ``error`` (an FMU error, a non-finite output; the
-message is kept).
+How an AWE run becomes an outcome (:meth:`AWEModel.build`): ``g`` is the scenario's
+``upset`` measure of its logged signal over the rows logged
+(:mod:`kiteguard.orchestrator.upset`; default the maximum of the tether force at the
+aircraft); status ``crash`` if the master reports a physical crash (``crashed``:
+ground contact, or a logged altitude at or below 0), else ``ok`` if the run completed,
+else ``error`` (an FMU error, a non-finite output; the message is kept).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from kiteguard.orchestrator.scenario import DEFAULT_UPSET
+from kiteguard.orchestrator.upset import Upset
 
 from . import rundata, sandbox
 from .subset import (
@@ -64,7 +64,7 @@ class Model(Protocol):
 
 @dataclass(frozen=True)
 class AWEModel:
-    """One scenario run per sample; g = max over the run of a logged signal.
+    """One scenario run per sample; g = the ``upset``'s measure of a logged signal.
 
     A sample's ``u`` has d = 3 * samples_needed(stop_time) entries, theta =
     ``u.reshape(-1, 3)`` (10 Hz samples of eta_u, eta_v, eta_w); or it gives a
@@ -78,7 +78,7 @@ class AWEModel:
     scenario: str
     overrides: tuple[str, ...] = ()
     fmu_dir: str | None = None
-    signal: str = DEFAULT_UPSET[0]
+    upset: Upset | None = None  # None: the scenario's
     keep_csv: str = "none"
     csv_dir: str | None = None
     threshold: float = math.inf
@@ -110,11 +110,14 @@ class AWEModel:
         # the first steps compile the models' kernels (seconds with a cold cache): do it
         # here, so that the per-sample wall-time limit measures simulations only
         system.run(seed=0, stop_time=min(WARM_UP_S, scenario.stop_time))
-        if self.signal not in system.log_columns:
-            raise ValueError(f"signal {self.signal!r} is not logged by {self.scenario}")
+        upset = self.upset or scenario.upset
+        signal = upset.signal
+        if signal not in system.log_columns:
+            raise ValueError(f"signal {signal!r} is not logged by {self.scenario}")
+        kept = rundata.KEPT_SIGNALS + (signal,) if self.signals is None else self.signals
         if self.keep_csv != "none":  # a declared signal the scenario lacks fails here, once
             rundata.select(system.log_columns, np.zeros((0, len(system.log_columns))),
-                           self.signals)
+                           kept, required=self.signals is not None)
 
         def evaluate(sample: Sample) -> Outcome:
             if sample.u is not None:
@@ -122,9 +125,7 @@ class AWEModel:
             else:
                 result = system.run(seed=sample.seed)
             summary = result.summary
-            values = result.signal(self.signal)
-            values = values[np.isfinite(values)]
-            g = float(values.max()) if values.size else math.nan
+            g = upset.g(result.time, result.signal(signal))
             if summary.get("crashed"):
                 outcome = Outcome(g, CRASH, summary.get("crash_reason"))
             elif summary["status"] == "ok":
@@ -136,7 +137,8 @@ class AWEModel:
             if self.keep_csv == "all" or (self.keep_csv == "failures" and failed):
                 name = csv_name(sample)
                 rundata.write(Path(str(self.csv_dir)) / name, result.time,
-                              *rundata.select(result.columns, result.data, self.signals))
+                              *rundata.select(result.columns, result.data, kept,
+                                              required=self.signals is not None))
                 outcome.csv = f"{Path(str(self.csv_dir)).name}/{name}"
             return outcome
 

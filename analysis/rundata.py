@@ -34,23 +34,24 @@ KEPT_SIGNALS: tuple[str, ...] = (
 
 DIGITS = 9  # significant digits: far below the models' accuracy, a third smaller than 17
 
-def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | None
-           ) -> tuple[list[str], np.ndarray]:
+def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | None,
+           required: bool | None = None) -> tuple[list[str], np.ndarray]:
     """The kept columns of a run's logged ``data`` (rows x ``columns``).
 
     ``signals`` None keeps :data:`KEPT_SIGNALS` that the run has; a declared
-    list must be found in full, and
-    ``["all"]`` keeps every logged column.
+    list must be found in full (unless ``required`` is False: then the signals the
+    run lacks are left out), and ``["all"]`` keeps every logged column.
     """
     index = {c: i for i, c in enumerate(columns)}
     if signals is not None and list(signals) == ["all"]:
         return list(columns), data
-    wanted = KEPT_SIGNALS if signals is None else tuple(signals)
+    wanted = KEPT_SIGNALS if signals is None else tuple(dict.fromkeys(signals))
+    required = signals is not None if required is None else required
     names, parts = [], []
     for name in wanted:
         if name in index:
             parts.append(data[:, index[name]])
-        elif signals is None:
+        elif not required:
             continue
         else:
             raise ValueError(f"declared signal {name!r} is not logged by the scenario "

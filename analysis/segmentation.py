@@ -1,6 +1,7 @@
 """Cut result CSVs into labelled windows (paper Sec. "Upset Condition Prediction").
 
-A run with an upset (max tether force above the limit, 2 kN) is cut
+A run with an upset (its study's :class:`~kiteguard.orchestrator.upset.Upset`; by
+default the tether force at the aircraft above 2 kN) is cut
 backwards from (first upset time - Delta T_r): the first window ends there
 and is labelled upset (y = -1); every earlier window, each shifted back by
 Delta T_s, is nominal (y = +1). A run without an upset is cut backwards from
@@ -17,13 +18,15 @@ from __future__ import annotations
 import gzip
 import json
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from kiteguard.fmus.monitor.svm import wind_w as wind_in_w
-from kiteguard.orchestrator.pumping_cycles import REACTION_SHIFT, RUPTURE_FORCE
+from kiteguard.orchestrator.pumping_cycles import REACTION_SHIFT
+from kiteguard.orchestrator.scenario import DEFAULT_UPSET
+from kiteguard.orchestrator.upset import Upset
 
 Columns = Mapping[str, np.ndarray]
 
@@ -73,28 +76,31 @@ class Segmentation:
     window: float = 5.0
     reaction_shift: float = REACTION_SHIFT
     window_shift: float = 0.2
-    upset_column: str = "tether_winch.force_kite"
-    upset_limit: float = RUPTURE_FORCE
+    upset: Upset = DEFAULT_UPSET
 
 
-def study_upset(folder: str | Path) -> tuple[str, float] | None:
-    """(signal, limit) of the upset a study in ``folder`` counted, None if it is no study.
+def study_upset(folder: str | Path) -> Upset | None:
+    """The upset a study in ``folder`` counted, None if it is no study.
 
-    A subset simulation (``summary.json``) names its signal in ``problem.signal`` and its
-    limit as ``threshold``; a Monte Carlo campaign (``campaign.json``) as ``signal`` and
-    ``threshold``. Step B labels a study's runs by the same rule its estimate used.
+    A subset simulation (``summary.json``) records it under ``problem``, a Monte Carlo
+    campaign (``campaign.json``) at the top: ``upset`` (the scenario key) and
+    ``threshold`` (the g it was rated at, which sets the limit). Studies made before
+    kiteguard recorded ``upset`` give only a ``signal``: its maximum above the threshold.
+    Step B labels a study's runs by the same rule its estimate used.
     """
     folder = Path(folder)
-    for name, signal_of in (("summary.json", lambda d: (d.get("problem") or {}).get("signal")),
-                            ("campaign.json", lambda d: d.get("signal"))):
+    for name, record_of in (("summary.json", lambda d: d.get("problem") or {}),
+                            ("campaign.json", lambda d: d)):
         if (folder / name).is_file():
             data = json.loads((folder / name).read_text())
-            signal, limit = signal_of(data), data.get("threshold")
-            if signal is None or limit is None:
+            record, threshold = record_of(data), data.get("threshold")
+            if record.get("signal") is None or threshold is None:
                 raise ValueError(f"{folder / name}: the study names no upset signal and limit "
                                  "(made before kiteguard recorded them); give them with "
                                  "--upset-signal and --upset-limit")
-            return str(signal), float(limit)
+            upset = (Upset.from_json(record["upset"]) if "upset" in record
+                     else Upset(str(record["signal"])))
+            return replace(upset, limit=-float(threshold) if upset.below else float(threshold))
     return None
 
 
@@ -149,11 +155,11 @@ def segment_run(cols: Columns, seg: Segmentation = Segmentation(),
     if n < 1 or shift < 1:
         raise ValueError("window and window shift must be at least one sample")
 
-    over = np.flatnonzero(np.asarray(cols[seg.upset_column]) > seg.upset_limit)
-    last = over[0] - reaction if over.size else len(time) - 1
+    first = seg.upset.first_index(time, np.asarray(cols[seg.upset.signal]))
+    last = len(time) - 1 if first is None else first - reaction
     ends = np.arange(last, n - 2, -shift)  # end index e needs e - n + 1 >= 0
     labels = np.ones(len(ends), dtype=int)
-    if over.size and len(ends):
+    if first is not None and len(ends):
         labels[0] = -1
     starts = ends - n + 1
     idx = starts[:, None] + np.arange(n)[None, :]

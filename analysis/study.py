@@ -216,17 +216,18 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
     else:
         if keep_csv not in KEEP_CSV:
             raise StudyError(f"keep_csv must be one of {', '.join(KEEP_CSV)}, got {keep_csv!r}")
-        signal, limit = load_scenario(path, list(overrides or ())).upset
-        g_star = limit if threshold is None else threshold
+        upset = load_scenario(path, list(overrides or ())).upset
+        g_star = upset.threshold if threshold is None else threshold
         model = AWEModel(str(path), tuple(overrides or ()),
-                         str(fmu_dir) if fmu_dir is not None else None, signal=signal,
+                         str(fmu_dir) if fmu_dir is not None else None, upset=upset,
                          keep_csv=keep_csv,
                          csv_dir=str((Path(out) / CSV_DIR).resolve()), threshold=g_star,
                          signals=tuple(signals) if signals else None, execution=execution)
         model.check()
         dimension = model.dimension
         problem = {"kind": "scenario", "file": str(Path(path).resolve()),
-                   "overrides": list(overrides or ()), "signal": model.signal,
+                   "overrides": list(overrides or ()), "signal": upset.signal,
+                   "upset": upset.to_json(),
                    "theta_layout": "theta = u.reshape(-1, 3)", "keep_csv": keep_csv,
                    "signals": list(signals) if signals else None, "timeout_s": timeout}
         in_process = False

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from datetime import datetime, timezone
 from importlib.metadata import version
 from pathlib import Path
@@ -222,8 +222,7 @@ def train_study(runs: Sequence[str | Path], out_dir: str | Path,
     """
     if seg is None:
         upset = next((u for u in map(study_upset, runs) if u is not None), None)
-        seg = Segmentation() if upset is None else Segmentation(upset_column=upset[0],
-                                                                upset_limit=upset[1])
+        seg = Segmentation() if upset is None else Segmentation(upset=upset)
     paths = result_csvs(runs)
     t0 = time.perf_counter()
     segments = segment_runs(paths, seg, signals)
@@ -247,14 +246,17 @@ def main_train(study_dir: str | Path, out_dir: str | Path, n_components: int = 1
     the hold-out confusion matrix and MCC, and the files written; returns the exit code 0.
     """
     base = Segmentation()
-    signal, limit = study_upset(study_dir) or (base.upset_column, base.upset_limit)
+    upset = study_upset(study_dir) or base.upset
+    if upset_signal is not None:
+        upset = replace(upset, signal=upset_signal)
+    if upset_limit is not None:
+        upset = replace(upset, limit=upset_limit)
     seg = Segmentation(window=base.window if window is None else window,
                        reaction_shift=(base.reaction_shift if reaction_shift is None
                                        else reaction_shift),
                        window_shift=base.window_shift if window_shift is None else window_shift,
-                       upset_column=signal if upset_signal is None else upset_signal,
-                       upset_limit=limit if upset_limit is None else upset_limit)
-    print(f"labels: upset where {seg.upset_column} > {seg.upset_limit:g}; windows of "
+                       upset=upset)
+    print(f"labels: upset where {upset.describe()}; windows of "
           f"{seg.window:g} s every {seg.window_shift:g} s, reaction shift "
           f"{seg.reaction_shift:g} s")
     result = train_study([study_dir], out_dir, seg, n_components=n_components, n_jobs=n_jobs)

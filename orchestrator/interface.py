@@ -263,7 +263,7 @@ def check_logging(scenario: Scenario) -> list[Problem]:
     problems = []
     named = [("stop_when.signal", scenario.stop_when[0])] if scenario.stop_when else []
     if "upset" in scenario.raw:  # the default upset is checked by the study that uses it
-        named.append(("upset.signal", scenario.upset[0]))
+        named.append(("upset.signal", scenario.upset.signal))
     for key, signal in named:
         role, var = signal.split(".", 1)
         if not (role in scenario.components and (_role_var(role, var) or {}).get("causality")

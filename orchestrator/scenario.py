@@ -16,11 +16,10 @@ from typing import Any
 
 import jsonschema
 
-from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
-
 from . import strict_yaml
 from .errors import Problem, ScenarioError
 from .registry import roles
+from .upset import Upset
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "scenario.schema.json"
 EXECUTIONS = ("fmu", "in_process")
@@ -28,7 +27,7 @@ MAX_STEPS = 1e9  # base steps of one run
 NOISE_RATE = 10.0  # Hz, rate of the standard-normal noise samples (paper)
 NOISE_CHANNELS = ("eta_u", "eta_v", "eta_w")
 BUILTIN_PREFIX = "builtin:"
-DEFAULT_UPSET = ("tether_winch.force_kite", RUPTURE_FORCE)
+DEFAULT_UPSET = Upset()
 """Tether rupture: the tether force at the aircraft (the paper's F_t) above its rating."""
 
 
@@ -108,7 +107,7 @@ class Scenario:
     execution: str = "fmu"  # how built-in components run: "fmu" or "in_process"
     overrides: list[Override] = field(default_factory=list)
     stop_when: tuple[str, float] | None = None  # (signal, value): end once it is above
-    upset: tuple[str, float] = DEFAULT_UPSET  # (signal, limit) a study counts an upset above
+    upset: Upset = DEFAULT_UPSET  # what a study of the scenario counts as an upset
 
     @property
     def base_dir(self) -> Path:
@@ -143,8 +142,9 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     return data
 
 
-def _schema_problems(file: str, data: Any) -> list[Problem]:
-    validator = jsonschema.Draft202012Validator(schema())
+def schema_problems(file: str, data: Any, against: dict[str, Any]) -> list[Problem]:
+    """Every way ``data`` breaks the JSON Schema ``against``, each naming its key."""
+    validator = jsonschema.Draft202012Validator(against)
     problems = []
     for err in sorted(validator.iter_errors(data), key=lambda e: list(e.absolute_path)):
         path = [str(p) for p in err.absolute_path]
@@ -190,11 +190,21 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     ``path`` may also name a built-in scenario (``default``, ...).
     """
     path = resolve_scenario(path)
+    return _build(str(path), path, read_validated(path, overrides, schema(), "a scenario"))
+
+
+def read_validated(path: Path, overrides: list[str] | None, against: dict[str, Any],
+                   what: str) -> dict[str, Any]:
+    """A YAML mapping file read strictly, with ``--set`` overrides applied and validated
+    against the JSON Schema ``against``; every problem names the file and the key.
+
+    ``what`` names the kind of file in the messages ("a scenario").
+    """
     file = str(path)
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
-        raise ScenarioError([Problem(file, "scenario file not found")]) from None
+        raise ScenarioError([Problem(file, f"file not found ({what} was expected)")]) from None
     except UnicodeDecodeError as exc:
         raise ScenarioError([Problem(file, f"not UTF-8 text ({exc.reason} at byte "
                                      f"{exc.start})")]) from None
@@ -205,7 +215,7 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     except strict_yaml.YamlError as exc:
         raise ScenarioError([Problem(file, str(exc))]) from None
     if not isinstance(data, dict):
-        raise ScenarioError([Problem(file, "a scenario must be a YAML mapping")])
+        raise ScenarioError([Problem(file, f"{what} must be a YAML mapping")])
     problems = [Problem(file, message, key=key, component=_component_of(key.split(".")))
                 for key, message in strict_yaml.walk_problems(data)]
     if problems:
@@ -217,10 +227,10 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
     problems = [Problem(file, f"{message} (from --set)", key=key,
                         component=_component_of(key.split(".")))
                 for key, message in strict_yaml.walk_problems(data)]
-    problems += _schema_problems(file, data) if not problems else []
+    problems += schema_problems(file, data, against) if not problems else []
     if problems:
         raise ScenarioError(problems)
-    return _build(file, path, data)
+    return data
 
 
 def _multiple(value: float, base: float) -> bool:
@@ -298,6 +308,5 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
         execution=data.get("execution", "fmu"), overrides=overrides,
         stop_when=(data["stop_when"]["signal"], float(data["stop_when"]["above"]))
         if "stop_when" in data else None,
-        upset=(data["upset"]["signal"], float(data["upset"]["above"]))
-        if "upset" in data else DEFAULT_UPSET,
+        upset=Upset.from_json(data["upset"]) if "upset" in data else DEFAULT_UPSET,
     )

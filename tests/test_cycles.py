@@ -11,6 +11,7 @@ import pytest
 from kiteguard.orchestrator.master import System, run_scenario
 from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE, cycle_summary
 from kiteguard.orchestrator.scenario import load_scenario
+from kiteguard.orchestrator.upset import Upset
 
 DT = 0.1  # s, the logging interval of the synthetic runs
 
@@ -160,7 +161,7 @@ def test_a_study_sample_is_one_pumping_cycle_and_g_is_its_kite_end_peak() -> Non
     from kiteguard.analysis.subset import Sample
 
     scenario = load_scenario("paper")
-    assert scenario.upset == ("tether_winch.force_kite", RUPTURE_FORCE)
+    assert scenario.upset == Upset("tether_winch.force_kite", RUPTURE_FORCE)
     result = System(scenario, execution="in_process").run(seed=3)
     s = result.summary
     assert s["end_reason"] == "stop_when" and s["cycles_completed"] == 1

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from kiteguard.analysis import segmentation as sg
+from kiteguard.orchestrator.upset import Upset
 
 DT = 0.1
 
@@ -66,7 +67,7 @@ def test_limit_is_strict_and_configurable() -> None:
     run["tether_winch.force_kite"][60] = 2000.0
     _, labels, _ = sg.segment_run(run)
     assert (labels == 1).all()
-    _, labels, ends = sg.segment_run(run, sg.Segmentation(upset_limit=1999.0))
+    _, labels, ends = sg.segment_run(run, sg.Segmentation(upset=Upset(limit=1999.0)))
     assert labels[0] == -1 and ends[0] == pytest.approx(5.8)
 
 

@@ -26,6 +26,7 @@ from kiteguard.fmus.monitor.features import (  # noqa: E402
     extract,
 )
 from kiteguard.fmus.monitor.model import Monitor  # noqa: E402
+from kiteguard.orchestrator.upset import Upset  # noqa: E402
 
 FS = 10.0
 N = 50  # 5 s windows at 10 Hz
@@ -300,9 +301,8 @@ def test_cli_labels_by_the_study_s_own_upset_and_takes_the_window_shift(
     assert main(["train", str(runs_at), "--out", str(tmp_path / "m"), "--window-shift", "2.0",
                  "--components", "50"]) == 2
     seg, segments = seen
-    assert (seg.upset_column, seg.upset_limit, seg.window_shift) == (
-        "tether_winch.force_kite", 2400.0, 2.0)
-    assert "upset where tether_winch.force_kite > 2400" in capsys.readouterr().out
+    assert (seg.upset, seg.window_shift) == (Upset(limit=2400.0), 2.0)
+    assert "upset where tether_winch.force_kite above 2400" in capsys.readouterr().out
     # F_t ramps by 1000 N in 1.5 s from 1500 N at 6.5 s (+-20 N noise): above 2.4 kN from
     # about 7.85 s (2 kN: 7.25 s), so the upset windows end 0.2 s before, at 7.6-7.7 s
     upset_ends = segments.end_time[segments.labels == -1]
@@ -310,13 +310,17 @@ def test_cli_labels_by_the_study_s_own_upset_and_takes_the_window_shift(
     seen.clear()
     assert main(["train", str(runs_at), "--out", str(tmp_path / "m"), "--upset-limit", "2000",
                  "--components", "50"]) == 2
-    assert seen[0].upset_limit == 2000.0 and seen[0].window_shift == 0.2
+    assert seen[0].upset.limit == 2000.0 and seen[0].window_shift == 0.2
 
 
 def test_study_upset_reads_subset_and_campaign_studies(tmp_path: Path) -> None:
     assert sg.study_upset(tmp_path) is None
     (tmp_path / "campaign.json").write_text(json.dumps({"signal": "a.b", "threshold": 3.0}))
-    assert sg.study_upset(tmp_path) == ("a.b", 3.0)
+    assert sg.study_upset(tmp_path) == Upset("a.b", 3.0)  # made before 'upset' was recorded
+    (tmp_path / "campaign.json").write_text(json.dumps({
+        "signal": "a.b", "upset": {"signal": "a.b", "below": 1.0, "for": 2.0},
+        "threshold": -0.5}))  # rated at a --threshold of its own: the limit follows it
+    assert sg.study_upset(tmp_path) == Upset("a.b", 0.5, below=True, hold=2.0)
     (tmp_path / "summary.json").write_text(json.dumps({"threshold": 2000.0, "problem": {}}))
     with pytest.raises(ValueError, match="names no upset signal"):
         sg.study_upset(tmp_path)
