@@ -1,4 +1,5 @@
-"""The ``kiteguard`` command line: build, check, run, export-ssp, ss, mc, train, evaluate, report.
+"""The ``kiteguard`` command line: build, check, run, export-ssp, ss, mc, train, evaluate,
+study, report.
 
 It sits above both the master (:mod:`kiteguard.orchestrator`) and the analysis, so
 neither imports the other's front end: one table of handlers, one mapping from the
@@ -46,13 +47,18 @@ def _signals(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
-def _where_args(p: argparse.ArgumentParser, default_workers: str) -> None:
-    """--workers or --scheduler, and --resume: where the runs go, and continuing a study."""
+def _where_args_only(p: argparse.ArgumentParser, default_workers: str) -> None:
+    """--workers or --scheduler: where the runs go."""
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None,
                        help=f"local worker processes (default: {default_workers})")
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="Dask scheduler address, e.g. tcp://host:8786")
+
+
+def _where_args(p: argparse.ArgumentParser, default_workers: str) -> None:
+    """--workers or --scheduler, and --resume: where the runs go, and continuing a study."""
+    _where_args_only(p, default_workers)
     p.add_argument("--resume", action="store_true",
                    help="continue the study in --out without re-running recorded evaluations")
 
@@ -81,11 +87,13 @@ def add_ss(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("ss", help="subset simulation of a scenario or an analytic problem",
                        description="Estimate a failure probability by subset simulation and "
                                    "write DIR/settings.json, records.jsonl, theta/, levels.json, "
-                                   "summary.json and ccdf.json/.png. A scenario gives g = max "
-                                   "of its upset signal (default the tether force at the "
-                                   "aircraft, failure above 2000 N; a crash is a failure of "
-                                   "its own kind); a file with a 'problem:' key is an analytic "
-                                   "reference problem (see scenarios/ss_linear.yaml).")
+                                   "summary.json and ccdf.json/.png. A scenario gives g = its "
+                                   "upset's measure (default the maximum of the tether force "
+                                   "at the aircraft, failure above 2000 N; the scenario key "
+                                   "'upset' sets signal, above/below and a hold time 'for'; a "
+                                   "crash is a failure of its own kind); a file with a "
+                                   "'problem:' key is an analytic reference problem (see "
+                                   "scenarios/ss_linear.yaml).")
     p.add_argument("file", help="scenario or analytic problem YAML, or a built-in scenario")
     p.add_argument("--out", required=True, help="study directory")
     _runner_args(p, "all cores for a scenario, in-process for a problem")
@@ -195,6 +203,24 @@ def _parser() -> argparse.ArgumentParser:
     _where_args(p, "all cores")
     _fmu_dir_arg(p)
 
+    p = sub.add_parser("study", help="a whole study from one pipeline file: steps A, B, C and "
+                                     "the report",
+                       description="Run the pipeline file (or a built-in one: paper) into DIR: "
+                                   "subset simulations over omega_0r, power campaigns, the "
+                                   "training and test studies, the predictor, the evaluation, "
+                                   "the ranking, the case figure, then DIR/report.html. "
+                                   "Every stage is resumable: after a kill the same command "
+                                   "continues where it stopped.")
+    p.add_argument("pipeline", help="pipeline YAML, or a built-in pipeline (paper)")
+    p.add_argument("--out", type=Path, required=True, help="study directory")
+    p.add_argument("--scale", default="paper",
+                   help="paper (the sizes as written) or a scale the file lists, e.g. smoke")
+    p.add_argument("--no-report", action="store_true", help="skip DIR/report.html")
+    _where_args_only(p, "all cores")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a pipeline key, e.g. --set false_alarms.cycles=2000")
+    _fmu_dir_arg(p)
+
     p = sub.add_parser("train", help="train the SVM upset predictor on result CSVs",
                        description="Segment every result CSV under STUDY_DIR, select features "
                                    "by 10-fold CV MCC, fit the Nystroem RBF SVM and write "
@@ -215,10 +241,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="Delta T_r in s: the upset window ends this long before the upset "
                         "(default 0.2)")
     p.add_argument("--upset-signal", default=None,
-                   help="column whose maximum defines the upset (default: the study's own, "
+                   help="column of the upset (default: the study's own upset, "
                         "from its summary.json / campaign.json, else tether_winch.force_kite)")
     p.add_argument("--upset-limit", type=float, default=None,
-                   help="upset when the signal exceeds this (default: the study's threshold, "
+                   help="the upset's limit (default: the study's threshold, "
                         "else 2000 N)")
 
     for add in (add_ss, add_mc):
@@ -330,9 +356,21 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace) -> int:
+    from .pipeline import run_pipeline
+
+    path = run_pipeline(args.pipeline, args.out, args.scale, args.overrides, args.workers,
+                        args.scheduler, str(args.fmu_dir) if args.fmu_dir else None,
+                        report=not args.no_report,
+                        command=" ".join(["kiteguard", *sys.argv[1:]]))
+    print(f"written: {path}")
+    return 0
+
+
 HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
     "build": _build, "check": _check, "run": _run, "export-ssp": _export_ssp,
     "report": _report, "train": _train, "ss": _ss, "mc": _mc, "evaluate": _evaluate,
+    "study": _study,
 }
 
 

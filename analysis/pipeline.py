@@ -1,0 +1,408 @@
+"""A whole study from one file: the paper's steps A -> B -> C, resumable, and its report.
+
+``kiteguard study PIPELINE.yaml --out DIR [--scale smoke|paper]`` reads a pipeline file
+(validated by ``schema/pipeline.schema.json``; every problem names the file and the key)
+and runs its stages in order, each into a folder of DIR written by the command a user
+would run by hand:
+
+===================  =====================================  ==========================
+stage                what                                   folder (done when it holds)
+===================  =====================================  ==========================
+sweep                subset simulation at each omega_0r     sweep/w<omega> (summary.json)
+power                Monte Carlo power campaign, each omega power/w<omega> (campaign.json)
+train_ss, test_ss    training and independent test studies  train_ss, test_ss (summary.json)
+train                the predictor (``kiteguard train``)    model (train.json)
+evaluate             predictors in the loop (step C)        evaluate (detection.json)
+ranking              loss with the paper's and our inputs   ranking, ranking_measured
+case                 the case figure of an avoided rupture  case (case.json)
+===================  =====================================  ==========================
+
+then writes ``DIR/report.html`` (:mod:`.study_report`). ``DIR/pipeline.json`` holds the
+resolved settings, versions and machine; ``DIR/stages.json`` every stage's wall time.
+
+Resume: every stage is one of the resumable studies (journals that survive a kill -9)
+or a deterministic function of finished ones, so the same command after a kill continues
+where it stopped and gives the identical result; a DIR made with other settings is
+refused. The upset (``upset: {kind, ...}``) is set as the scenario key ``upset`` of every
+stage (:mod:`kiteguard.orchestrator.upset`), so it is the g of the studies, the labels of
+the training and the miss of the evaluation alike.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from kiteguard.fmus.common.vehicle import ALPHA_MAX, REEL_SPEED_MAX
+from kiteguard.orchestrator.errors import Problem, ScenarioError
+from kiteguard.orchestrator.upset import Upset
+
+from .runner import StudyError, write_json
+
+SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "pipeline.schema.json"
+OMEGA_KEY = "components.controller.parameters.omega_0r"
+PAPER_SCALE = "paper"  # the sizes as written (defaults: the paper's), plus scales.paper
+
+UPSET_KINDS: dict[str, Upset] = {
+    "rupture": Upset(),
+    "path_error": Upset("controller.path_error", 30.0),
+    "stall": Upset("aircraft.alpha", ALPHA_MAX, hold=1.0),
+    "winch_saturation": Upset("tether_winch.reel_speed", REEL_SPEED_MAX - 0.01, hold=2.0),
+    "crash": Upset("aircraft.position_O_z", 0.0),
+}
+"""The upset kinds a pipeline names, with their default signal, limit and hold. There is
+no stall model: 'stall' is alpha beyond the aero fit (9 deg); 'crash' is z_O >= 0 (the
+ground), which also ends the run as a crash."""
+
+DEFAULTS: dict[str, Any] = {
+    "description": "", "overrides": [], "upset": {"kind": "rupture"},
+    "omega_0r": [0.025, 0.05, 0.075, 0.1], "reference_omega_0r": 0.05,
+    "sweep": {"seed": 0, "n_per_level": 500, "max_levels": 12},
+    "power": {"run": True, "scenario": "endurance", "overrides": [], "seeds": 20,
+              "first_seed": 1, "stop_time": 1800.0},
+    "train_study": {"seed": 10, "n_per_level": 500, "max_levels": 12},
+    "test_study": {"seed": 11, "n_per_level": 500, "max_levels": 12},
+    "training": {"window": 5.0, "window_shift": 6.0, "reaction_shift": 0.2,
+                 "components": 1000},
+    "false_alarms": {"cycles": 20000, "first_seed": 1_000_000},
+    "predictors": ["threshold:0.08", "threshold:0.1", "threshold:0.12", "threshold:0.14",
+                   "threshold:0.16", "svm"],
+    "case": {},
+    "loss": {"p_f": 2e-7, "P_em": 400.0, "P_pc": 3900.0, "t_pc": 150.0, "E_misc": 0.0,
+             "max_days": 90.0},
+}
+"""Paper-scale settings of every key a pipeline file leaves out."""
+
+
+def builtin_pipelines() -> dict[str, Path]:
+    """The pipeline files shipped with kiteguard (scenarios/studies/), by name."""
+    from kiteguard import scenarios
+
+    folder = Path(next(iter(scenarios.__path__))) / "studies"
+    return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` laid on it, mappings merged key by key."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        out[key] = (_merge(out[key], value) if isinstance(value, dict)
+                    and isinstance(out.get(key), dict) else copy.deepcopy(value))
+    return out
+
+
+def resolve_upset(spec: dict[str, Any]) -> Upset:
+    """The :class:`Upset` of a pipeline's ``upset`` key (its kind's, changed by the keys)."""
+    kind = spec.get("kind", "rupture")
+    base = UPSET_KINDS.get(kind, Upset(""))
+    if kind == "signal" and not ("signal" in spec and ("above" in spec or "below" in spec)):
+        raise ValueError("kind 'signal' needs 'signal' and 'above' or 'below'")
+    below = "below" in spec or (base.below and "above" not in spec)
+    limit = spec.get("below" if below else "above", base.limit)
+    return Upset(spec.get("signal", base.signal), float(limit), below,
+                 float(spec.get("for", base.hold)))
+
+
+def load_pipeline(path: str | Path, scale: str = PAPER_SCALE,
+                  overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """The resolved pipeline: defaults, the file (with ``--set`` overrides), its scale.
+
+    Raises :class:`ScenarioError` naming the file and the key of every problem.
+    """
+    from kiteguard.orchestrator.scenario import read_validated
+
+    path = Path(path)
+    if not path.is_file() and str(path) in builtin_pipelines():
+        path = builtin_pipelines()[str(path)]
+    file = str(path)
+    data = read_validated(path, list(overrides), json.loads(SCHEMA_PATH.read_text()),
+                          "a study pipeline")
+    scales = data.pop("scales", {})
+    if scale != PAPER_SCALE and scale not in scales:
+        raise ScenarioError([Problem(file, f"no scale {scale!r}: the file defines "
+                                     f"{', '.join([PAPER_SCALE, *scales])}", key="scales")])
+    resolved = _merge(_merge(DEFAULTS, data), scales.get(scale, {}))
+    try:
+        upset = resolve_upset(resolved["upset"])
+    except ValueError as exc:
+        raise ScenarioError([Problem(file, str(exc), key="upset")]) from None
+    resolved["upset"] = {"kind": resolved["upset"].get("kind", "rupture"), **upset.to_json()}
+    if resolved["reference_omega_0r"] not in resolved["omega_0r"]:
+        raise ScenarioError([Problem(file, f"{resolved['reference_omega_0r']} is not one of "
+                                     f"omega_0r {resolved['omega_0r']}",
+                                     key="reference_omega_0r")])
+    resolved["case"].setdefault("predictor", next(
+        (p for p in resolved["predictors"] if p != "none"), "none"))
+    return resolved
+
+
+def omega_folder(omega: float) -> str:
+    """``w0.05``: the folder name of one omega_0r."""
+    return f"w{omega:g}"
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and the packages a study's numbers depend on."""
+    out = {"python": platform.python_version()}
+    for name in ("kiteguard", "numpy", "scipy", "numba", "scikit-learn", "imbalanced-learn",
+                 "fmpy", "pythonfmu", "dask", "distributed"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return out
+
+
+def machine() -> dict[str, Any]:
+    """The machine a stage ran on: platform, processor, cores, memory."""
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    except (ValueError, OSError, AttributeError):
+        memory = None
+    return {"platform": platform.platform(), "processor": cpu, "cpus": os.cpu_count(),
+            "memory_GiB": None if memory is None else round(memory, 1)}
+
+
+@dataclass
+class Stage:
+    """One step of the pipeline: where it writes, the file that says it is done, the work."""
+
+    name: str
+    kind: str
+    folder: str
+    marker: str
+    work: Callable[[Path], None]
+
+
+class Pipeline:
+    """The stages of one resolved pipeline, run into ``out``."""
+
+    def __init__(self, settings: dict[str, Any], out: Path, workers: int | None = None,
+                 scheduler: str | None = None, fmu_dir: str | None = None,
+                 progress: bool = True) -> None:
+        self.s, self.out = settings, Path(out)
+        self.where = {"workers": workers, "scheduler": scheduler}
+        self.fmu_dir, self.progress = fmu_dir, progress
+        upset = json.dumps({k: v for k, v in settings["upset"].items() if k != "kind"})
+        self.upset_override = f"upset={upset}"
+
+    def scenario_overrides(self, omega: float) -> list[str]:
+        """The scenario's overrides at one omega_0r, the pipeline's upset included."""
+        return [*self.s["overrides"], self.upset_override, f"{OMEGA_KEY}={omega!r}"]
+
+    def stages(self) -> list[Stage]:
+        s = self.s
+        out: list[Stage] = []
+        for omega in s["omega_0r"]:
+            out.append(Stage(f"sweep {omega_folder(omega)}", "sweep",
+                             f"sweep/{omega_folder(omega)}", "summary.json",
+                             lambda d, w=omega: self._subset(d, s["sweep"], w, "none")))
+        if s["power"]["run"]:
+            for omega in s["omega_0r"]:
+                out.append(Stage(f"power {omega_folder(omega)}", "power",
+                                 f"power/{omega_folder(omega)}", "campaign.json",
+                                 lambda d, w=omega: self._power(d, w)))
+        ref = s["reference_omega_0r"]
+        out += [
+            Stage("training study", "train_ss", "train_ss", "summary.json",
+                  lambda d: self._subset(d, s["train_study"], ref, "all")),
+            Stage("test study", "test_ss", "test_ss", "summary.json",
+                  lambda d: self._subset(d, s["test_study"], ref, "none")),
+        ]
+        if "svm" in s["predictors"]:
+            out.append(Stage("training", "train", "model", "train.json", self._train))
+        out += [
+            Stage("evaluation", "evaluate", "evaluate", "detection.json", self._evaluate),
+            Stage("ranking", "ranking", "ranking", "ranking.json",
+                  lambda d: self._ranking(d, measured=False)),
+            Stage("ranking, measured inputs", "ranking", "ranking_measured", "ranking.json",
+                  lambda d: self._ranking(d, measured=True)),
+            Stage("case figure", "case", "case", "case.json", self._case),
+        ]
+        return out
+
+    # -- the stages' work ------------------------------------------------------------
+
+    def _subset(self, folder: Path, sizes: dict[str, Any], omega: float, keep: str) -> None:
+        from .study import run_file
+
+        run_file(Path(self.s["scenario"]), folder, resume=True, seed=sizes["seed"],
+                 n_per_level=sizes["n_per_level"], max_levels=sizes["max_levels"],
+                 overrides=self.scenario_overrides(omega), fmu_dir=self.fmu_dir,
+                 progress=self.progress, keep_csv=keep, **self.where)
+
+    def _power(self, folder: Path, omega: float) -> None:
+        from .campaign import run_campaign
+
+        p = self.s["power"]
+        run_campaign(p["scenario"], folder, p["seeds"], p["first_seed"],
+                     overrides=[*p["overrides"], self.upset_override, f"{OMEGA_KEY}={omega!r}",
+                                f"stop_time={float(p['stop_time'])!r}"],
+                     fmu_dir=self.fmu_dir, progress=self.progress, resume=True, **self.where)
+
+    def _train(self, folder: Path) -> None:
+        from .segmentation import Segmentation, study_upset
+        from .train import train_study
+
+        t = self.s["training"]
+        study = self.out / "train_ss"
+        seg = Segmentation(window=t["window"], reaction_shift=t["reaction_shift"],
+                           window_shift=t["window_shift"], upset=study_upset(study) or Upset())
+        result = train_study([study], folder, seg, n_components=t["components"])
+        training = result.model.header["training"]
+        (tp, fn), (fp, tn) = result.confusion
+        write_json(folder / "train.json", {
+            "features": [{"feature": h.feature, "cv_mcc": h.mcc}
+                         for h in result.selection.history],
+            "n_windows": training["n_windows"], "holdout_mcc": training["holdout"]["mcc"],
+            "holdout_confusion": {"tp": int(tp), "fn": int(fn), "fp": int(fp), "tn": int(tn)}})
+
+    def predictor_specs(self) -> list[str]:
+        """The predictors as :func:`.evaluate.parse_predictor` specs."""
+        model = str((self.out / "model").resolve())
+        return [f"svm:{model}" if p == "svm" else p for p in self.s["predictors"]]
+
+    def _evaluate(self, folder: Path) -> None:
+        from .evaluate import evaluate
+
+        fa = self.s["false_alarms"]
+        evaluate(self.out / "test_ss", folder, self.predictor_specs(), fp_seeds=fa["cycles"],
+                 first_seed=fa["first_seed"], resume=True, fmu_dir=self.fmu_dir,
+                 progress=self.progress, **self.where)
+
+    def _ranking(self, folder: Path, measured: bool) -> None:
+        from .loss import LossParameters
+        from .ranking import load_table, write
+
+        loss = self.s["loss"]
+        rows, p_f_test = load_table(self.out / "evaluate" / "detection.json")
+        params = LossParameters(p_f=p_f_test if measured else loss["p_f"], P_em=loss["P_em"],
+                                P_pc=loss["P_pc"], t_pc=loss["t_pc"], E_misc=loss["E_misc"])
+        write(rows, folder, params, loss["max_days"], measured)
+
+    def _case(self, folder: Path) -> None:
+        from .case_figure import draw, fly_case
+        from .evaluate import parse_predictor, traction_set_point
+
+        spec = self.s["case"]["predictor"]
+        spec = f"svm:{(self.out / 'model').resolve()}" if spec == "svm" else spec
+        study = self.out / "test_ss"
+        summary = json.loads((study / "summary.json").read_text())
+        problem = summary["problem"]
+        predictor = parse_predictor(spec, traction_set_point(problem["file"],
+                                                             problem["overrides"]))
+        avoided = self._avoided(predictor.slug, float(summary["threshold"]))
+        if avoided is None and not _has_rupture(self.out / "evaluate"):
+            write_json(folder / "case.json", {"test_id": None, "predictor": predictor.name,
+                                              "avoided": None,
+                                              "note": "the test study has no rupture"})
+            return
+        case = fly_case(study, spec, avoided)
+        draw(case, folder / "case.png")
+        peak = float(case["with"].signal(case["signal"]).max())
+        write_json(folder / "case.json", {
+            "test_id": case["id"], "predictor": predictor.name,
+            "avoided": avoided is not None, "peak_with_N": peak,
+            "peak_without_N": float(case["without"].signal(case["signal"]).max())})
+
+    def _avoided(self, slug: str, threshold: float) -> int | None:
+        """Id of the first test rupture that ``slug`` avoided in the evaluation, if any."""
+        reproduced = {r["id"] for r in _records(self.out / "evaluate" / "none" / "fn")
+                      if r["status"] == "ok" and r["g"] is not None and r["g"] >= threshold}
+        for r in sorted(_records(self.out / "evaluate" / slug / "fn"), key=lambda r: r["id"]):
+            if r["id"] in reproduced and r["status"] == "ok" and r["g"] < threshold:
+                return int(r["id"])
+        return None
+
+    # -- running -----------------------------------------------------------------
+
+    def run(self) -> list[dict[str, Any]]:
+        """Run every stage not done yet; write stages.json after each; return its entries."""
+        stages = self.stages()
+        book = self.out / "stages.json"
+        known = ({e["folder"]: e for e in json.loads(book.read_text())["stages"]}
+                 if book.is_file() else {})
+        entries = [known.get(st.folder, {"name": st.name, "kind": st.kind,
+                                         "folder": st.folder, "status": "pending"})
+                   for st in stages]
+        for k, (stage, entry) in enumerate(zip(stages, entries, strict=True), 1):
+            folder = self.out / stage.folder
+            if (folder / stage.marker).is_file():
+                continue
+            print(f"[{k}/{len(stages)}] {stage.name} -> {folder}", file=sys.stderr, flush=True)
+            resumed = folder.exists()
+            started = time.perf_counter()
+            folder.mkdir(parents=True, exist_ok=True)
+            try:
+                stage.work(folder)
+            except (StudyError, ValueError) as exc:
+                raise StudyError(f"stage '{stage.name}' ({folder}): {exc}") from exc
+            entry.update({"status": "done", "wall_time_s": round(time.perf_counter() - started,
+                                                                 2),
+                          "resumed": resumed, "machine": machine()["processor"],
+                          "finished": datetime.datetime.now(datetime.timezone.utc)
+                          .isoformat(timespec="seconds")})
+            write_json(book, {"stages": entries})
+        write_json(book, {"stages": entries})
+        return entries
+
+
+def _records(journal: Path) -> list[dict[str, Any]]:
+    path = journal / "records.jsonl"
+    return ([json.loads(line) for line in path.read_text().splitlines()]
+            if path.is_file() else [])
+
+
+def _has_rupture(evaluation: Path) -> bool:
+    """The test study had ruptures to replay (evaluate's 'none' row has trials)."""
+    table = json.loads((evaluation / "detection.json").read_text())
+    return bool(table["predictors"][0]["n_fn_trials"])
+
+
+def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
+                 overrides: Sequence[str] = (), workers: int | None = None,
+                 scheduler: str | None = None, fmu_dir: str | None = None,
+                 progress: bool = True, report: bool = True,
+                 command: str | None = None) -> Path:
+    """Run (or continue) the pipeline of ``path`` into ``out``; return the report's path
+    (or stages.json without ``report``)."""
+    out = Path(out)
+    settings = load_pipeline(path, scale, overrides)
+    stored = out / "pipeline.json"
+    record = {"file": str(Path(path)), "scale": scale, "pipeline": settings}
+    if stored.is_file():
+        old = json.loads(stored.read_text())
+        if {k: old.get(k) for k in ("scale", "pipeline")} != json.loads(json.dumps(
+                {"scale": scale, "pipeline": settings})):
+            raise StudyError(f"{out} holds a study of other settings (see {stored}); choose "
+                             "another --out or run it with its own file and scale")
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(stored, {**record, "command": command or " ".join(sys.argv),
+                            "versions": versions(), "machine": machine(),
+                            "started": datetime.datetime.now(datetime.timezone.utc)
+                            .isoformat(timespec="seconds")})
+    Pipeline(settings, out, workers, scheduler, fmu_dir, progress).run()
+    if not report:
+        return out / "stages.json"
+    from .study_report import write_report
+
+    return write_report(out)

@@ -1,0 +1,37 @@
+# The paper's study (Rapp & Schmehl, Secs. "Results"), steps A -> B -> C, on this project's
+# AP2 with the project's controller profile:
+#   kiteguard study paper --out results/paper [--scale smoke]
+# Step A: the rupture probability per pumping cycle and the mean power at the paper's path
+# rotation rates omega_0r; B: the SVM predictor trained on the ruptures of one subset
+# simulation; C: the paper's five thresholds and the SVM flown in the loop against the
+# ruptures of an independent one and over nominal cycles, ranked by the loss rate.
+#
+# Why the project profile and not scenarios/paper.yaml: with the paper's baseline controller
+# a cycle of this plant ruptures at 2 kN with p_f = 0.116 (studies/omega_0r), and no tether
+# rating gives it the paper's 2e-7 (a crash floor of 7e-5); the project's profile, at the
+# paper's 2 kN, is the nearest to the paper's rare-event situation (p_f 5e-4). The paper's
+# profile stays one key away: --set scenario=paper (and its six controller overrides in
+# power.overrides, as in studies/omega_0r/README.md).
+description: the paper's steps A, B and C on the AP2 with the project's controller profile
+scenario: project
+upset: {kind: rupture, above: 2000.0}   # max F_t at the aircraft over a cycle above 2 kN
+omega_0r: [0.025, 0.05, 0.075, 0.1]     # rad/s; the paper's 0.05, 1.5x and 2x, and 0.5x
+reference_omega_0r: 0.05
+sweep: {seed: 0, n_per_level: 500, max_levels: 12}
+power: {scenario: endurance, seeds: 20, first_seed: 1, stop_time: 1800.0}
+train_study: {seed: 10, n_per_level: 500, max_levels: 12}
+test_study: {seed: 11, n_per_level: 500, max_levels: 12}
+training: {window: 5.0, window_shift: 6.0, reaction_shift: 0.2, components: 1000}
+false_alarms: {cycles: 20000, first_seed: 1000000}   # the paper: 20 803 cycles
+predictors: [threshold:0.08, threshold:0.1, threshold:0.12, threshold:0.14, threshold:0.16, svm]
+case: {predictor: threshold:0.12}
+loss: {p_f: 2.0e-7, P_em: 400.0, P_pc: 3900.0, t_pc: 150.0, E_misc: 0.0, max_days: 90.0}
+scales:
+  # the same chain in about 10 min on 2 cores: small studies, c.o.v. of 0.5-1 on p_f
+  smoke:
+    sweep: {n_per_level: 100, max_levels: 4}
+    power: {seeds: 2, stop_time: 600.0}
+    train_study: {n_per_level: 200, max_levels: 4}
+    test_study: {n_per_level: 100, max_levels: 4}
+    training: {components: 300}
+    false_alarms: {cycles: 100}
