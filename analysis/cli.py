@@ -170,11 +170,14 @@ def _parser() -> argparse.ArgumentParser:
     _set_arg(p)
     _fmu_dir_arg(p)
 
-    p = sub.add_parser("report", help="figures of a run: flight path, tether force, winch",
-                       description="Write PNG figures into RUN_DIR (a 'kiteguard run' output): "
-                                   "3-D flight path with the tether, tether force and set "
-                                   "point, reel speed and power, flight mode.")
-    p.add_argument("run_dir", type=Path)
+    p = sub.add_parser("report", help="figures of a run, or the HTML report of a study",
+                       description="Of a study directory (a 'kiteguard study' output, with a "
+                                   "pipeline.json): write DIR/report.html, every stage's "
+                                   "results beside the paper's. Of a run directory (a "
+                                   "'kiteguard run' output): write PNG figures into it: 3-D "
+                                   "flight path with the tether, tether force and set point, "
+                                   "reel speed and power, flight mode.")
+    p.add_argument("run_dir", type=Path, metavar="DIR")
 
     p = sub.add_parser("evaluate", help="fly predictors in the loop against a test study (step C)",
                        description="Replay every rupture of TEST_STUDY (a subset simulation "
@@ -271,7 +274,11 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
 def _report(args: argparse.Namespace) -> int:
     from .report import report
+    from .study_report import is_study, write_report
 
+    if is_study(args.run_dir):
+        print(write_report(args.run_dir))
+        return 0
     for path in report(args.run_dir):
         print(path)
     return 0

@@ -57,3 +57,26 @@ def row(predictor: str) -> dict[str, Any]:
             return r
     raise KeyError(f"the paper has no predictor {predictor!r}; it has "
                    f"{[r['predictor'] for r in DETECTION]}")
+
+TRAINING_RUPTURES = 4221
+"""Tether ruptures the paper's training subset simulation produced (Sec. "Setup")."""
+TRAINING_CYCLES = 30_000
+"""Pumping cycles simulated in that one subset simulation."""
+TRAINING_WINDOWS = 710_000
+"""Windows without rupture cut from those cycles."""
+PEAK_Q99_MARGIN = 0.07
+"""The 0.99 quantile of the nominal cycle's peak F_t is F_t,set (1 + 0.07) (Sec. "Setup")."""
+
+FEATURES: list[tuple[str, float]] = [
+    ("crest factor of F_t", 0.960),
+    ("time-reversal asymmetry of e_p, tau = 1 s", 0.983),
+    ("maximum slope of F_t", 0.992),
+    ("mean of F_t", 0.9935),
+    ("maximum amplitude above 1 Hz of alpha", 0.9951),
+    ("median amplitude of F_t", 0.9957),
+    ("minimum of alpha", 0.9959),
+    ("variance of a_z_tau", 0.9965),
+    ("variance of F_t", 0.9965),
+]
+"""Table featue_table: the selected features in order with the cumulative MCC. The paper
+prints the MCC ten times too large (9.60 ... 9.965; an MCC is at most 1)."""
