@@ -28,7 +28,7 @@ import io
 import json
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +49,7 @@ PRINTED = 5e-5
 """Half the step the paper prints its percentages in (0.01 %): "0 %" is below 0.005 %."""
 
 CSS = """
-body{font:15px/1.45 system-ui,sans-serif;margin:0 auto;max-width:68rem;padding:0 1.2rem 3rem;
+body{font:15px/1.45 system-ui,sans-serif;margin:0 auto;max-width:76rem;padding:0 1.2rem 3rem;
 color:#1b1b1b}
 h1{font-size:1.6rem;margin-top:1.2rem}h2{border-bottom:2px solid #ccd;padding-bottom:.2rem;
 margin-top:2.2rem}h3{margin-top:1.4rem}
@@ -57,10 +57,10 @@ nav a{margin-right:1rem}
 .scroll{overflow-x:auto}
 table{border-collapse:collapse;margin:.6rem 0;font-size:.9rem}
 th,td{border:1px solid #ccd;padding:.25rem .5rem;text-align:right;vertical-align:top}
-th{background:#eef}td.l,th.l{text-align:left}
-td.why{text-align:left;max-width:38rem}
+td{white-space:nowrap}th{background:#eef}
+.l,.why{text-align:left}td.l,td.why{white-space:normal}td.why{min-width:22rem;max-width:38rem}
 img{max-width:100%;height:auto;display:block;margin:.6rem 0}
-.row{display:flex;flex-wrap:wrap;gap:1rem}.row figure{flex:1 1 28rem;margin:0}
+.row{display:flex;flex-wrap:wrap;gap:0 2rem}.row figure{flex:1 1 28rem;margin:0}
 figcaption{font-size:.85rem;color:#555}
 .missing{color:#a33;font-style:italic}
 code{font-size:.9em}
@@ -86,11 +86,11 @@ def _ci_pct(ci: Sequence[float] | None) -> str:
     return "" if ci is None else f" ({100 * ci[0]:.3g}–{100 * ci[1]:.3g})"
 
 
-def _table(head: Sequence[str], rows: Sequence[Sequence[Any]], left: int = 1,
-           why: bool = False) -> str:
-    """An HTML table; the first ``left`` columns left-aligned, the last one prose if ``why``."""
+def _table(head: Sequence[str], rows: Sequence[Sequence[Any]],
+           left: Collection[int] = (0,), why: bool = False) -> str:
+    """An HTML table: numbers right-aligned, the ``left`` columns text, the last prose (why)."""
     def cell(k: int, value: Any, tag: str) -> str:
-        cls = "why" if why and k == len(head) - 1 and tag == "td" else "l" if k < left else ""
+        cls = "why" if why and k == len(head) - 1 else "l" if k in left else ""
         return f"<{tag}{f' class={cls!r}' if cls else ''}>{html.escape(str(value))}</{tag}>"
     lines = ["<div class='scroll'><table>",
              "<tr>" + "".join(cell(k, h, "th") for k, h in enumerate(head)) + "</tr>"]
@@ -104,7 +104,8 @@ def _beside(rows: Sequence[tuple[str, str, str, str]]) -> str:
     if not rows:
         return ""
     return ("<h3>Beside the paper</h3>"
-            + _table(("quantity", "ours", "paper", "why they differ"), rows, why=True))
+            + _table(("quantity", "ours", "paper", "why they differ"), rows,
+                     left=(0, 1, 2), why=True))
 
 
 def _missing(what: str, folder: str) -> str:
@@ -167,13 +168,15 @@ def settings_section(d: Path, pipeline: dict[str, Any]) -> str:
     """Pipeline settings, versions, machine and the stages' wall times."""
     parts = ["<h2 id='settings'>Settings, versions, machine, stages</h2>",
              _table(("key", "value"), _flatten({k: pipeline.get(k) for k in
-                                                ("file", "scale", "command")}), left=2)]
+                                                ("file", "scale", "command")}), left=(0, 1))]
+    parts.append("<div class='row'>")
     for key, title in (("pipeline", "Pipeline"), ("versions", "Versions"),
                        ("machine", "Machine")):
         rows = _flatten(pipeline.get(key) or {})
-        parts.append(f"<h3>{title}</h3>")
-        parts.append(_table(("key", "value"), rows, left=2) if rows
-                     else _missing(title, f"{PIPELINE_JSON}: {key}"))
+        parts.append(f"<div><h3>{title}</h3>"
+                     + (_table(("key", "value"), rows, left=(0, 1)) if rows
+                        else _missing(title, f"{PIPELINE_JSON}: {key}")) + "</div>")
+    parts.append("</div>")
     parts.append("<h3>Stages</h3>")
     stages = (_json(d / "stages.json") or {}).get("stages")
     if not stages:
@@ -188,7 +191,7 @@ def settings_section(d: Path, pipeline: dict[str, Any]) -> str:
                      "–" if wall is None or not done else f"{wall:.1f}",
                      s.get("finished") or "–"))
     parts.append(_table(("stage", "kind", "folder", "status", "wall time (s)", "finished"),
-                        rows, left=4))
+                        rows, left=(0, 1, 2, 3)))
     parts.append(f"<p>Wall time of the stages done: {total:.0f} s ({total / 3600:.2f} h).</p>")
     return "\n".join(parts)
 
@@ -355,7 +358,7 @@ def sweep_section(d: Path, omega_ref: float) -> str:
                      "–" if gain is None else f"{100 * gain:+.1f} %", _g(ratio)))
     parts.append(_table(("omega_0r (rad/s)", "p_f", "c.o.v.", "runs", "rupture runs",
                          "crashes", "mean cycle power (W, cycles)", "power gain",
-                         "p_f ratio"), rows, left=0))
+                         "p_f ratio"), rows, left=()))
     if not any(p["power_W"] is not None for p in points):
         parts.append(_missing("the power campaigns", "power/w*/campaign.json"))
     parts.append("<p>p_f: upset per pumping cycle by subset simulation, its in-run c.o.v.; "
@@ -441,7 +444,7 @@ def model_section(d: Path, upset_runs: int | None) -> str:
         rows.append((k + 1, o["feature"] if o else "", f"{float(o['mcc']):.4f}" if o else "",
                      p[0] if p else "", f"{p[1]:.4g}" if p else ""))
     parts.append(_table(("#", "ours", "CV MCC", "paper (Table featue_table)", "paper's MCC"),
-                        rows, left=2))
+                        rows, left=(1, 3)))
     stop = _stop(model / "features.md")
     if stop:
         parts.append(f"<p>Stopped before {html.escape(stop[0])}: cumulative MCC {stop[1]:.4f}, "
@@ -667,7 +670,7 @@ def ranking_section(d: Path) -> str:
             figures.append(_img(fp_fn_shown, "fp fn curve",
                                 "Pr(not prevented | rupture) over Pr(FP), ours beside the "
                                 "paper's (grey)."))
-        parts.append("<div class='row'>" + "".join(figures) + "</div>")
+        parts += figures
     return "\n".join(parts)
 
 

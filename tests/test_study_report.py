@@ -1,0 +1,133 @@
+"""kiteguard report DIR of a study: report.html holds every stage's numbers beside the paper's.
+
+The study directory is made of the committed results under studies/ (tests/study_fixture.py).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+from study_fixture import CASE_FOLDERS, OMEGAS, make_study
+
+from kiteguard.analysis import paper_reference as paper
+from kiteguard.analysis.cli import main
+from kiteguard.analysis.study_report import NOT_RUN, write_report
+
+PNG = b"\x89PNG\r\n\x1a\n"
+IMG = re.compile(r"<img src='([^']*)'")
+WHY = re.compile(r"<td class='why'>([^<]*)</td>")
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_study(tmp_path_factory.mktemp("study") / "study")
+
+
+@pytest.fixture(scope="module")
+def page(study: Path) -> str:
+    assert main(["report", str(study)]) == 0
+    return (study / "report.html").read_text()
+
+
+def _text(page: str) -> str:
+    """The page's visible text: tags out, entities decoded, runs of white space one space."""
+    text = re.sub(r"<[^>]+>", " ", re.sub(r"<style>.*?</style>", "", page, flags=re.S))
+    return re.sub(r"\s+", " ", html.unescape(text))
+
+
+def test_every_stage_number_is_in_the_report(study: Path, page: str) -> None:
+    text = _text(page)
+    for w in OMEGAS:
+        summary = json.loads((study / "sweep" / f"w{w}" / "summary.json").read_text())
+        campaign = json.loads((study / "power" / f"w{w}" / "campaign.json").read_text())
+        row = re.search(rf" {w} {summary['p_f']:.3g} {summary['cov']:.2g} "
+                        rf"{summary['n_evaluations']} {summary['n_failure_evaluations']} 0 "
+                        rf"{campaign['cycle_power_W']['mean']:.0f} ± ", text)
+        assert row, f"no sweep row of omega_0r {w}"
+    for s in stages(study):
+        assert f"{s['name']} {s['kind']} {s['folder']} done {s['wall_time_s']:.1f}" in text
+    detection = json.loads((study / "evaluate" / "detection.json").read_text())
+    for r in detection["predictors"]:
+        assert f"{r['predictor']} {100 * r['pr_fp']:.2f} % ({r['n_false_alarms']}/" \
+               f"{r['n_fp_trials']})" in text
+        assert f"{100 * r['pr_fn']:.2f} % ({r['n_missed']}/{r['n_fn_trials']})" in text
+    for line in (study / "model" / "features.csv").read_text().splitlines()[1:]:
+        assert line.split(",")[1] in text
+    assert "Test rupture 564 flown with threshold:0.12 : avoided." in text
+    assert NOT_RUN not in text
+
+
+def stages(study: Path) -> list[dict]:
+    return json.loads((study / "stages.json").read_text())["stages"]
+
+
+def test_the_paper_is_beside_ours_and_every_difference_has_a_sentence(page: str) -> None:
+    text = _text(page)
+    for ref in paper.DETECTION[:-1]:
+        assert f"{100 * ref['pr_fp']:.2f} %" in text and f"{100 * ref['pr_fn']:.2f} %" in text
+    for feature, _ in paper.FEATURES:
+        assert feature in text
+    assert "2e-07" in text and str(paper.TRAINING_RUPTURES) in text
+    reasons = WHY.findall(page)
+    assert len(reasons) >= 25 and all(len(r) > 40 and r.endswith(".") for r in reasons)
+    # computed from the data: 5.1e-4 / 2e-7, and the 0.99 peak quantile of the campaign
+    assert "Ours is 2550 times the paper's" in text
+    assert "their 0.99 quantile is F_set + 12.5 %" in text
+
+
+def test_the_page_is_self_contained(study: Path, page: str) -> None:
+    sources = IMG.findall(page)
+    assert len(sources) == 8  # sweep, CCDFs, selection, confusion, 2 losses, fp_fn, case
+    for src in sources:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1]).startswith(PNG)
+    confusion = base64.b64encode((study / "model" / "confusion.png").read_bytes()).decode()
+    assert f"data:image/png;base64,{confusion}'" in page
+    assert "<script" not in page and "http://" not in page and "https://" not in page
+    assert "<link" not in page
+
+
+def test_a_zero_miss_rate_is_reported_as_a_bound(tmp_path: Path) -> None:
+    study = make_study(tmp_path / "study")
+    path = study / "evaluate" / "detection.json"
+    detection = json.loads(path.read_text())
+    row = next(r for r in detection["predictors"] if r["predictor"] == "threshold+8%")
+    row.update(n_missed=0, pr_fn=0.0, avoided_fraction=1.0)
+    path.write_text(json.dumps(detection))
+    text = _text(write_report(study).read_text())
+    # Clopper-Pearson upper bound of 0 of 32: 1 - 0.025 ** (1 / 32) = 10.9 %
+    assert "None of our 32 ruptures is missed, which bounds Pr(FN) only below 10.9 %" in text
+
+
+def test_missing_stages_read_not_run_yet(tmp_path: Path) -> None:
+    study = make_study(tmp_path / "study")
+    for folder in ("power", "evaluate", "ranking_measured", "case", "model"):
+        shutil.rmtree(study / folder)
+    rows = stages(study)
+    for s in rows:
+        if s["folder"] in ("evaluate", "ranking_measured", "case", "model") \
+                or s["folder"].startswith("power"):
+            s.update(status="pending", wall_time_s=None, finished=None)
+    (study / "stages.json").write_text(json.dumps({"stages": rows}))
+    text = _text(write_report(study).read_text())
+    for what in ("the power campaigns", "the trained model", "the evaluation",
+                 "with our measured inputs", "the case figure"):
+        assert f"{what}: {NOT_RUN}" in text
+    assert "evaluate evaluate evaluate " + NOT_RUN in text
+    assert "p_f at the reference omega_0r 0.05 rad/s" in text  # the sweep is still there
+
+
+def test_a_study_with_only_its_pipeline_file_reads_not_run_yet(tmp_path: Path) -> None:
+    study = make_study(tmp_path / "study")
+    for path in study.iterdir():
+        if path.name != "pipeline.json":
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+    text = _text(write_report(study).read_text())
+    assert text.count(NOT_RUN) >= len(CASE_FOLDERS) + 2
+    assert "<img" not in (study / "report.html").read_text()
