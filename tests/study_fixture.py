@@ -11,7 +11,13 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
+
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
+needs_studies = pytest.mark.skipif(
+    not (STUDIES / "case_project_2kN").is_dir(),
+    reason=f"needs the repository's committed studies/ beside tests/ ({STUDIES} is missing; "
+           "a copy of tests/ alone, as in the wheel run of .ci/run, has none)")
 OMEGAS = ("0.025", "0.05", "0.075", "0.1")
 CASE = STUDIES / "case_project_2kN"
 CASE_FOLDERS = {"train_ss": "train_ss", "test_ss": "test_ss", "model": "model",

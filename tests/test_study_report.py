@@ -13,12 +13,13 @@ import shutil
 from pathlib import Path
 
 import pytest
-from study_fixture import CASE_FOLDERS, OMEGAS, make_study
+from study_fixture import CASE_FOLDERS, OMEGAS, make_study, needs_studies
 
 from kiteguard.analysis import paper_reference as paper
 from kiteguard.analysis.cli import main
 from kiteguard.analysis.study_report import NOT_RUN, write_report
 
+pytestmark = needs_studies
 PNG = b"\x89PNG\r\n\x1a\n"
 IMG = re.compile(r"<img src='([^']*)'")
 WHY = re.compile(r"<td class='why'>([^<]*)</td>")

@@ -13,13 +13,14 @@ from pathlib import Path
 
 import pytest
 from headless import chromium, load
-from study_fixture import make_study
+from study_fixture import make_study, needs_studies
 
 from kiteguard.analysis.study_report import write_report
 
-pytestmark = pytest.mark.skipif(
+needs_chromium = pytest.mark.skipif(
     chromium() is None, reason="chromium is not installed: `apt-get install -y chromium` "
                                "(Debian) runs the headless-browser test of the study report")
+pytestmark = needs_chromium
 
 PROBES = {
     "images": "Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth])",
@@ -31,6 +32,7 @@ PROBES = {
 WIDTH = 1366  # a laptop screen
 
 
+@needs_studies
 def test_the_report_renders_in_chromium(tmp_path: Path) -> None:
     report = write_report(make_study(tmp_path / "study"))
     page = load(report, PROBES, width=WIDTH)
