@@ -321,7 +321,7 @@ def _sweep_figure(points: Sequence[dict[str, Any]], omega_ref: float) -> bytes:
 
 
 def _ccdf_figure(curves: Sequence[tuple[str, dict[str, Any], str]]) -> bytes:
-    """Every study's CCDF P(g >= x) on one semilog axis; the failure threshold dashed."""
+    """Every study's CCDF P(g >= x) on one semilog axis; the failure threshold dotted."""
     fig = Figure(figsize=(8, 4.2), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -339,10 +339,9 @@ def _ccdf_figure(curves: Sequence[tuple[str, dict[str, Any], str]]) -> bytes:
     return _png(fig)
 
 
-def sweep_section(d: Path, omega_ref: float) -> str:
+def sweep_section(d: Path, points: Sequence[dict[str, Any]], omega_ref: float) -> str:
     """Step A: the p_f-vs-omega_0r table and figure, the CCDFs, the paper's points beside."""
     parts = ["<h2 id='sweep'>Step A: p_f against omega_0r</h2>"]
-    points = sweep_points(d)
     if not points:
         return "\n".join(parts + [_missing("the omega_0r sweep", "sweep/w*/summary.json")])
     ref = reference_point(points, omega_ref)
@@ -404,6 +403,12 @@ def studies_section(d: Path) -> str:
                        f"{paper.TRAINING_CYCLES}, so step B learns from "
                        f"{paper.TRAINING_RUPTURES / max(train['n_failure_samples'], 1):.0f} "
                        "times fewer rupture samples."))
+    if test is not None and test["n_failure_evaluations"]:
+        n = test["n_failure_evaluations"]
+        beside.append(("test rupture runs to replay", str(n), str(paper.N_FN_TRIALS),
+                       f"With {n} ruptures against the paper's {paper.N_FN_TRIALS}, step C's "
+                       "miss rates carry intervals about "
+                       f"{math.sqrt(paper.N_FN_TRIALS / n):.2g} times as wide (1/sqrt(N))."))
     if train is not None and test is not None:
         sigma = math.hypot(train.get("cov") or 0.0, test.get("cov") or 0.0)
         ratio = test["p_f"] / train["p_f"] if train["p_f"] > 0 else math.inf
@@ -523,7 +528,11 @@ def _fn_sentence(r: dict[str, Any], ref: dict[str, Any], rows: Sequence[dict[str
                "avoidance cannot prevent." if r["kind"] == "threshold" else "."))
 
 
-def detection_rows(d: Path) -> tuple[list[dict[str, Any]], dict[str, Any]] | None:
+Detection = tuple[list[dict[str, Any]], dict[str, Any]]
+"""The evaluation's rows and its header (:func:`detection_rows`)."""
+
+
+def detection_rows(d: Path) -> Detection | None:
     """The evaluation's rows (with kind, margin, paper row, intervals) and its header."""
     path = d / "evaluate" / "detection.json"
     if not path.is_file():
@@ -546,10 +555,10 @@ def _counted(r: dict[str, Any], key: str) -> str:
     return "–" if n is None else f"{_pct(r[f'pr_{key}'])} ({k}/{n}){_ci_pct(r[f'pr_{key}_ci'])}"
 
 
-def detection_section(d: Path, q99: float | None, features: Sequence[str]) -> str:
+def detection_section(loaded: Detection | None, q99: float | None,
+                      features: Sequence[str]) -> str:
     """Step C: the detection table beside Table up_det_p, every difference in a sentence."""
     parts = ["<h2 id='detection'>Step C: predictors in the loop</h2>"]
-    loaded = detection_rows(d)
     if loaded is None:
         return "\n".join(parts + [_missing("the evaluation", "evaluate/detection.json")])
     rows, header = loaded
@@ -586,10 +595,9 @@ def detection_section(d: Path, q99: float | None, features: Sequence[str]) -> st
     return "\n".join(parts)
 
 
-def loss_inputs_section(d: Path, ref: dict[str, Any] | None) -> str:
+def loss_inputs_section(loaded: Detection | None, ref: dict[str, Any] | None) -> str:
     """Table param_ranges beside what this study measured."""
     parts = ["<h3>The loss inputs (Table param_ranges)</h3>"]
-    loaded = detection_rows(d)
     p_em = [r["p_em_W"] for r in loaded[0] if r.get("p_em_W") is not None] if loaded else []
     params = paper.LOSS_PARAMETERS
     rows = []
@@ -710,7 +718,8 @@ def render(directory: str | Path) -> str:
         raise FileNotFoundError(f"{d}: no {PIPELINE_JSON} (not a study directory)")
     settings = pipeline.get("pipeline") or {}
     omega_ref = float(settings.get("reference_omega_0r", REFERENCE_OMEGA))
-    ref = reference_point(sweep_points(d), omega_ref)
+    points = sweep_points(d)
+    ref = reference_point(points, omega_ref)
     q99 = None
     loaded = detection_rows(d)
     force_set = loaded[1].get("force_set_traction") if loaded else None
@@ -721,11 +730,11 @@ def render(directory: str | Path) -> str:
     train = _json(d / "train_ss" / "summary.json")
     sections = [
         settings_section(d, pipeline),
-        sweep_section(d, omega_ref),
+        sweep_section(d, points, omega_ref),
         studies_section(d),
         model_section(d, train["n_failure_evaluations"] if train else None),
-        detection_section(d, q99, features),
-        loss_inputs_section(d, ref),
+        detection_section(loaded, q99, features),
+        loss_inputs_section(loaded, ref),
         ranking_section(d),
         case_section(d, loaded[0] if loaded else None),
     ]
