@@ -27,6 +27,11 @@ predictors: [threshold:0.08, threshold:0.1, threshold:0.12, threshold:0.14, thre
 case: {predictor: threshold:0.12}
 loss: {p_f: 2.0e-7, P_em: 400.0, P_pc: 3900.0, t_pc: 150.0, E_misc: 0.0, max_days: 90.0}
 scales:
+  # steps A and B at the paper's sizes, 2000 instead of 20 000 false-alarm cycles per
+  # predictor: the largest that fits one 3-hour session on 2 cores (about 1 h); the
+  # paper scale's 1.4e5 in-loop cycles take about 2 h more (resumable over sessions)
+  reduced:
+    false_alarms: {cycles: 2000}
   # the same chain in about 10 min on 2 cores: small studies, c.o.v. of 0.5-1 on p_f
   smoke:
     sweep: {n_per_level: 100, max_levels: 4}
