@@ -44,7 +44,7 @@ RESULT_KEYS = ("predictor", "n_fn_trials", "n_missed", "n_fp_trials", "n_false_a
 
 def _study(file: Path, out: Path) -> list[str]:
     return [sys.executable, "-m", "kiteguard.analysis.cli", "study", str(file), "--out",
-            str(out), "--workers", "2", "--no-report"]
+            str(out), "--workers", "2"]
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +110,39 @@ def test_the_tiny_study_runs_every_stage(tiny: tuple[Path, Path]) -> None:
     assert found["case"]["avoided"] is True and (out / "case" / "case.png").stat().st_size
     assert found["case"]["peak_with_N"] < 1700.0 < found["case"]["peak_without_N"]
     assert (out / "ranking_measured" / "loss_over_downtime.png").is_file()
+
+
+def test_the_avoidance_ends_with_each_predictor_in_the_loop(tiny: tuple[Path, Path]) -> None:
+    """Every flight in which a predictor (threshold or SVM) raised the flag still flies its
+    pumping cycle to the end of the retraction: the avoidance ends and traction resumes."""
+    _, out = tiny
+    for slug in ("threshold_2_", "svm-model"):
+        flights = [json.loads(line) for part in ("fn", "fp") for line in
+                   (out / "evaluate" / slug / part / "records.jsonl").read_text().splitlines()]
+        alarmed = [r["run"] for r in flights if r["run"].get("alarm")]
+        assert alarmed, slug
+        assert all(r["end_reason"] == "stop_when" and r["cycles_completed"] == 1
+                   for r in alarmed), slug
+
+
+def test_the_tiny_study_report_renders_in_chromium(tiny: tuple[Path, Path]) -> None:
+    """The report of a real pipeline run: every section there, every image loads."""
+    from headless import chromium, load
+
+    _, out = tiny
+    report = out / "report.html"
+    text = report.read_text()
+    assert "not run yet" not in text and "a tiny real study for the test suite" in text
+    if chromium() is None:
+        pytest.skip("chromium is not installed: `apt-get install -y chromium` (Debian)")
+    page = load(report, {
+        "images": "Array.from(document.images).map(i => i.complete && i.naturalWidth > 0)",
+        "sections": "Array.from(document.querySelectorAll('h2[id]')).map(h => h.id)"})
+    assert page.errors == []
+    assert len(page.values["images"]) == text.count("<img ") >= 6
+    assert all(page.values["images"])
+    assert page.values["sections"] == ["settings", "sweep", "studies", "model", "detection",
+                                       "ranking", "case"]
 
 
 def test_a_killed_study_continues_to_the_same_result(tiny: tuple[Path, Path],
