@@ -266,7 +266,8 @@ class Pipeline:
         study = self.out / "train_ss"
         seg = Segmentation(window=t["window"], reaction_shift=t["reaction_shift"],
                            window_shift=t["window_shift"], upset=study_upset(study) or Upset())
-        result = train_study([study], folder, seg, n_components=t["components"])
+        result = train_study([study], folder, seg, n_components=t["components"],
+                             progress=self.progress)
         training = result.model.header["training"]
         (tp, fn), (fp, tn) = result.confusion
         write_json(folder / "train.json", {

@@ -112,7 +112,7 @@ class ForwardSelector(SelectorMixin, BaseEstimator):
 
     def __init__(self, names: Sequence[str] | None = None, n_splits: int = 10,
                  rel_tol: float = 1e-4, max_features: int | None = None, alpha: float = 1.0,
-                 seed: int = 0, n_jobs: int | None = None) -> None:
+                 seed: int = 0, n_jobs: int | None = None, verbose: bool = False) -> None:
         self.names = names
         self.n_splits = n_splits
         self.rel_tol = rel_tol
@@ -120,6 +120,7 @@ class ForwardSelector(SelectorMixin, BaseEstimator):
         self.alpha = alpha
         self.seed = seed
         self.n_jobs = n_jobs
+        self.verbose = verbose
 
     def fit(self, X: Any, y: Any, groups: Any = None) -> ForwardSelector:
         t0 = time.perf_counter()
@@ -129,7 +130,8 @@ class ForwardSelector(SelectorMixin, BaseEstimator):
         self.selection_: Selection = forward_select(
             X, np.asarray(y), names, alpha=self.alpha, n_splits=self.n_splits,
             rel_tol=self.rel_tol, max_features=self.max_features, seed=self.seed,
-            groups=None if groups is None else np.asarray(groups), n_jobs=self.n_jobs)
+            groups=None if groups is None else np.asarray(groups), n_jobs=self.n_jobs,
+            verbose=self.verbose)
         self.n_features_in_ = X.shape[1]
         self.fit_time_s_ = time.perf_counter() - t0
         return self
@@ -248,16 +250,18 @@ def make_predictor(signals: Sequence[str], sample_rate: float, *,
                    taus: Sequence[int] = DEFAULT_TAUS, f_high: float = DEFAULT_F_HIGH,
                    n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
                    n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
-                   seed: int = 0, n_jobs: int | None = None) -> Pipeline:
+                   seed: int = 0, n_jobs: int | None = None, verbose: bool = False
+                   ) -> Pipeline:
     """The unfitted predictor: features -> forward selection -> SVM with its MCC cut.
 
-    ``seed`` drives the selection's folds and SMOTE, the final SMOTE and Nystroem.
+    ``seed`` drives the selection's folds and SMOTE, the final SMOTE and Nystroem;
+    ``verbose`` shows the selection's progress.
     """
     return Pipeline([
         ("features", WindowFeatures(list(signals), sample_rate, list(taus), f_high)),
         ("select", ForwardSelector(feature_names(list(signals), taus, f_high), n_splits=n_splits,
                                    rel_tol=rel_tol, max_features=max_features, seed=seed,
-                                   n_jobs=n_jobs)),
+                                   n_jobs=n_jobs, verbose=verbose)),
         ("svm", BestMccCut(NystroemSVM(n_components=n_components, gamma=gamma, C=C,
                                        random_state=seed))),
     ])

@@ -155,7 +155,8 @@ def relative_gain(prev: float, new: float) -> float:
 def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str], *,
                    sampler: SMOTE | None = None, alpha: float = 1.0, n_splits: int = 10,
                    rel_tol: float = 1e-4, max_features: int | None = None, seed: int = 0,
-                   groups: np.ndarray | None = None, n_jobs: int | None = None) -> Selection:
+                   groups: np.ndarray | None = None, n_jobs: int | None = None,
+                   verbose: bool = False) -> Selection:
     """Greedy forward selection by CV mean MCC with the paper's relative-gain stop.
 
     Each step tries every remaining feature added to the selected ones and
@@ -164,7 +165,8 @@ def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str], *,
     Candidates are scored by :mod:`.surrogate` (ridge direction, MCC-optimal
     threshold) on folds balanced once by ``sampler`` (default:
     :class:`MahalanobisSMOTE` with ``seed``); ``n_jobs`` threads balance the
-    folds and score the candidates.
+    folds and score the candidates. ``verbose`` shows a progress bar of each step's
+    candidates on stderr.
     """
     X = np.asfortranarray(X, dtype=float)  # contiguous columns: one is added per candidate
     y = np.asarray(y)
@@ -172,17 +174,23 @@ def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str], *,
         raise ValueError(f"{X.shape[1]} columns but {len(names)} names")
     if sampler is None:
         sampler = MahalanobisSMOTE(random_state=seed, ridge=1e-9)
-    with Parallel(n_jobs=n_jobs, prefer="threads") as parallel:
-        folds = parallel(delayed(balance_fold)(X, y, train, test, sampler)
-                         for train, test in cv_splits(y, n_splits, seed, groups))
+    with Parallel(n_jobs=n_jobs, prefer="threads", return_as="generator") as parallel:
+        folds = list(parallel(delayed(balance_fold)(X, y, train, test, sampler)
+                              for train, test in cv_splits(y, n_splits, seed, groups)))
         result = Selection()
         remaining = list(range(X.shape[1]))
         limit = X.shape[1] if max_features is None else min(max_features, X.shape[1])
         while remaining and len(result.history) < limit:
             chosen = result.indices
             x_chosen = np.asfortranarray(X[:, chosen])
-            scores = parallel(delayed(cv_candidate_mcc)(folds, X, y, x_chosen, chosen, j, alpha)
+            scored = parallel(delayed(cv_candidate_mcc)(folds, X, y, x_chosen, chosen, j, alpha)
                               for j in remaining)
+            if verbose:
+                from tqdm import tqdm
+
+                scored = tqdm(scored, total=len(remaining), unit="candidate",
+                              desc=f"feature {len(result.history) + 1}")
+            scores = list(scored)
             best = int(np.argmax(scores))
             step = Step(names[remaining[best]], remaining[best], float(scores[best]))
             if result.history and relative_gain(result.history[-1].mcc, step.mcc) < rel_tol:

@@ -107,7 +107,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
           n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
           holdout_folds: int = 5, seed: int = 0, n_jobs: int | None = None,
           memory_limit: float | None = None,
-          metadata: Mapping[str, Any] | None = None) -> TrainResult:
+          metadata: Mapping[str, Any] | None = None, progress: bool = False) -> TrainResult:
     """Hold out 1 / ``holdout_folds`` of the windows, select features and fit on the rest.
 
     Writes ``out_dir/model.json`` (+ ``.npz``) and the report files. The
@@ -118,7 +118,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     hold-out, the CV folds, SMOTE and Nystroem. ``metadata`` is stored in
     the header's ``training`` entry. ``memory_limit``: bytes the final fit may
     use, checked before any work (None: the memory available now; math.inf:
-    no check).
+    no check). ``progress`` shows the feature selection's progress bars.
     """
     y = np.asarray(labels)
     signals = list(windows_by_signal)
@@ -137,7 +137,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     predictor = make_predictor(signals, fs, taus=taus, f_high=f_high, n_splits=n_splits,
                                rel_tol=rel_tol, max_features=max_features,
                                n_components=n_components, gamma=gamma, C=C, seed=seed,
-                               n_jobs=n_jobs)
+                               n_jobs=n_jobs, verbose=progress)
     t0 = time.perf_counter()
     predictor.fit(stack_windows(windows_by_signal, signals, fit_rows), y_fit,
                   select__groups=None if groups is None else np.asarray(groups)[fit_rows])
@@ -259,7 +259,8 @@ def main_train(study_dir: str | Path, out_dir: str | Path, n_components: int = 1
     print(f"labels: upset where {upset.describe()}; windows of "
           f"{seg.window:g} s every {seg.window_shift:g} s, reaction shift "
           f"{seg.reaction_shift:g} s")
-    result = train_study([study_dir], out_dir, seg, n_components=n_components, n_jobs=n_jobs)
+    result = train_study([study_dir], out_dir, seg, n_components=n_components, n_jobs=n_jobs,
+                         progress=True)
     training = result.model.header["training"]
     counts = training["n_windows"]
     print(f"windows: {counts['upset']} upset, {counts['nominal']} nominal "

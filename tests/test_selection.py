@@ -96,6 +96,16 @@ def test_forward_selection_recovers_informative_features() -> None:
     assert result.rejected.mcc < mccs[-1] * (1 + 1e-4)
 
 
+def test_progress_bars_change_nothing_but_stderr(capsys: pytest.CaptureFixture[str]) -> None:
+    X, y, names = benchmark(n=600)
+    quiet = sel.forward_select(X, y, names, seed=1, n_splits=5)
+    assert capsys.readouterr().err == ""
+    shown = sel.forward_select(X, y, names, seed=1, n_splits=5, verbose=True)
+    err = capsys.readouterr().err
+    assert shown == quiet
+    assert "feature 1" in err and f"{len(names)}/{len(names)}" in err
+
+
 def test_max_features_and_name_check() -> None:
     X, y, names = benchmark(n=600)
     result = sel.forward_select(X, y, names, max_features=1, n_splits=5)
