@@ -27,7 +27,12 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from kiteguard.orchestrator.upset import Upset  # noqa: E402
+
 from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
+from .segmentation import study_upset  # noqa: E402
+
+FORCE = "tether_winch.force_kite"  # F_t, drawn whatever the study's upset
 
 WINDOW = 25.0  # s of flight shown before the break point (and 10 s after)
 
@@ -72,7 +77,7 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
         sc = load_scenario(problem["file"], overrides + list(extra) + ["execution=in_process"])
         runs[label] = System(sc).run(theta=theta)
     return {"id": key, "threshold": float(summary["threshold"]), "predictor": spec.name,
-            "signal": problem["signal"], **runs}
+            "upset": study_upset(study) or Upset(), **runs}
 
 
 def _wind_frame(result: Any) -> np.ndarray:
@@ -86,8 +91,9 @@ def _wind_frame(result: Any) -> np.ndarray:
 def draw(case: dict[str, Any], out: Path) -> Path:
     """Write the six-panel case figure to ``out`` (PNG)."""
     without, with_ = case["without"], case["with"]
-    force = without.signal(case["signal"])
-    t_break = float(without.time[np.flatnonzero(force >= case["threshold"])[0]])
+    upset = case["upset"]
+    first = upset.first_index(without.time, without.signal(upset.signal))
+    t_break = float(without.time[-1 if first is None else first])
     alarm = with_.signal("monitor.upset_flag")
     t_alarm = float(with_.time[np.flatnonzero(alarm > 0.5)[0]]) if alarm.any() else None
     fig = plt.figure(figsize=(12, 10))
@@ -106,7 +112,7 @@ def draw(case: dict[str, Any], out: Path) -> Path:
             np.stack([run.signal(f"aircraft.position_O_{a}") for a in "xyz"], 1),
             np.stack([run.signal(f"aircraft.quat_{a}") for a in "wxyz"], 1))
         for ax, values, name in (
-                (axes[0], run.signal(case["signal"]) / 1e3, "F_t at the aircraft (kN)"),
+                (axes[0], run.signal(FORCE) / 1e3, "F_t at the aircraft (kN)"),
                 (axes[1], np.degrees(run.signal("aircraft.alpha")), "alpha (deg)"),
                 (axes[3], run.signal("tether_winch.reel_speed"), "reel-out speed (m/s)")):
             ax.plot(t[shown], values[shown], color=color, ls=ls, lw=1.0, label=label)
@@ -116,10 +122,11 @@ def draw(case: dict[str, Any], out: Path) -> Path:
         axes[2].plot(t[shown], np.degrees(theta[shown]), color=color, ls=":", lw=1.0,
                      label=f"Theta_tau, {label}")
     p_break = _wind_frame(without)[np.searchsorted(without.time, t_break)]
-    ax3.scatter(*p_break, color="r", marker="x", s=60, label="rupture without avoidance")
+    ax3.scatter(*p_break, color="r", marker="x", s=60, label="upset without avoidance")
     axp.scatter(p_break[0], p_break[1], color="r", marker="x", s=60)
     axes[2].set_ylabel("attitude to the tangential plane (deg)")
-    axes[0].axhline(case["threshold"] / 1e3, color="r", lw=0.8, label="rupture force")
+    if upset.signal == FORCE:
+        axes[0].axhline(upset.limit / 1e3, color="r", lw=0.8, label="rupture force")
     for ax in axes:
         ax.axvline(t_break, color="r", lw=0.6, ls=":")
         if t_alarm is not None:
@@ -137,9 +144,9 @@ def draw(case: dict[str, Any], out: Path) -> Path:
     axp.set_aspect("equal", adjustable="datalim")
     axp.grid(alpha=0.3)
     alarm_text = "no alarm" if t_alarm is None else f"alarm at {t_alarm:.1f} s"
-    fig.suptitle(f"test rupture {case['id']}: rupture at {t_break:.1f} s without avoidance, "
-                 f"{case['predictor']}: {alarm_text}, peak F_t "
-                 f"{with_.signal(case['signal']).max():.0f} N with it", fontsize=10)
+    fig.suptitle(f"test upset {case['id']} ({upset.describe()}): at {t_break:.1f} s without "
+                 f"avoidance, {case['predictor']}: {alarm_text}, peak F_t "
+                 f"{with_.signal(FORCE).max():.0f} N with it", fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
@@ -158,8 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     case = fly_case(args.test_study, args.predictor, args.id)
     print(draw(case, args.out))
     print(json.dumps({"id": case["id"], "peak_without_N": float(
-        case["without"].signal(case["signal"]).max()), "peak_with_N": float(
-        case["with"].signal(case["signal"]).max())}))
+        case["without"].signal(FORCE).max()), "peak_with_N": float(
+        case["with"].signal(FORCE).max())}))
     return 0
 
 

@@ -300,7 +300,7 @@ class Pipeline:
         write(rows, folder, params, loss["max_days"], measured)
 
     def _case(self, folder: Path) -> None:
-        from .case_figure import draw, fly_case
+        from .case_figure import FORCE, draw, fly_case
         from .evaluate import parse_predictor, traction_set_point
 
         spec = self.s["case"]["predictor"]
@@ -318,11 +318,11 @@ class Pipeline:
             return
         case = fly_case(study, spec, avoided)
         draw(case, folder / "case.png")
-        peak = float(case["with"].signal(case["signal"]).max())
+        force = {k: float(case[k].signal(FORCE).max()) for k in ("with", "without")}
         write_json(folder / "case.json", {
             "test_id": case["id"], "predictor": predictor.name,
-            "avoided": avoided is not None, "peak_with_N": peak,
-            "peak_without_N": float(case["without"].signal(case["signal"]).max())})
+            "avoided": avoided is not None, "peak_with_N": force["with"],
+            "peak_without_N": force["without"]})
 
     def _avoided(self, slug: str, threshold: float) -> int | None:
         """Id of the first test rupture that ``slug`` avoided in the evaluation, if any."""
