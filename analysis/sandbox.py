@@ -21,6 +21,7 @@ second), so a killed study leaves no process behind.
 
 from __future__ import annotations
 
+import atexit
 import math
 import os
 import pickle
@@ -174,9 +175,17 @@ class SandboxPool:
         for box in boxes:
             box.close()
 
+    def close_all(self) -> None:
+        """Stop every idle sandbox (at exit: a Dask worker's pool has no one to close it)."""
+        with self._lock:
+            models = list(self._idle)
+        for model in models:
+            self.close(model)
+
 
 POOL = SandboxPool()
 """This process's sandboxes (a Dask worker keeps its own between tasks)."""
+atexit.register(POOL.close_all)
 
 
 def evaluate(model: Any, sample: Any, timeout: float | None) -> Outcome:

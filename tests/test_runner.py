@@ -146,6 +146,22 @@ def test_a_dead_worker_is_an_error_and_is_replaced() -> None:
     assert not wait_for_no_sandboxes(before)
 
 
+def test_the_process_pool_stops_its_idle_sandboxes_at_exit() -> None:
+    """What a Dask task leaves in a worker's pool (no executor closes it) ends with it."""
+    import subprocess
+    import sys
+
+    code = ("from kiteguard.analysis import sandbox\n"
+            "from kiteguard.analysis.executors import AnalyticModel\n"
+            "from kiteguard.analysis.subset import Sample\n"
+            "model = AnalyticModel('linear', (('dimension', 2), ('beta', 1.0)))\n"
+            "print(sandbox.evaluate(model, Sample(u=[1.0, 1.0]), None).status)\n")
+    done = subprocess.run([sys.executable, "-W", "always::ResourceWarning", "-c", code],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == OK, done.stderr
+    assert "ResourceWarning" not in done.stderr and "still running" not in done.stderr
+
+
 def test_local_sandboxes_and_dask_agree_bit_for_bit(fmu_dir: Path) -> None:
     """One short AWE run per sample: 1 and 2 local workers and a Dask LocalCluster give
     identical values; a model that cannot be built makes every sample an error."""
