@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -150,6 +151,12 @@ def test_a_killed_study_continues_to_the_same_result(tiny: tuple[Path, Path],
     """SIGKILL in the middle of the evaluation, then the same command: the same numbers."""
     file, finished = tiny
     out = tmp_path / "study"
+    # steps A and B as the finished study has them (the same settings, so the pipeline
+    # finds them done): the kill falls in the evaluation, where most of the runs are
+    out.mkdir()
+    for name in ("pipeline.json", "sweep", "power", "train_ss", "test_ss", "model"):
+        (shutil.copytree if (finished / name).is_dir() else shutil.copy)(
+            finished / name, out / name)
     proc = subprocess.Popen(_study(file, out), stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     journal = out / "evaluate" / "svm-model" / "fp" / "records.jsonl"
@@ -163,7 +170,7 @@ def test_a_killed_study_continues_to_the_same_result(tiny: tuple[Path, Path],
     assert not (out / "evaluate" / "detection.json").exists()
     again = subprocess.run(_study(file, out), capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
-    assert "[1/11]" not in again.stderr  # finished stages are not run again
+    assert "[7/11]" not in again.stderr and "[8/11]" in again.stderr  # only what is left
     assert _results(out) == _results(finished)
     evaluation = [s for s in json.loads((out / "stages.json").read_text())["stages"]
                   if s["kind"] == "evaluate"]
