@@ -710,6 +710,20 @@ def is_study(directory: str | Path) -> bool:
     return (Path(directory) / PIPELINE_JSON).is_file()
 
 
+def _upset_line(upset: dict[str, Any] | None) -> str:
+    """What the study counted as its upset; the report's "rupture" means that upset."""
+    if not upset:
+        return ""
+    kind = upset.get("kind", "rupture")
+    sense = "below" if "below" in upset else "above"
+    hold = f" for {upset['for']:g} s" if upset.get("for") else ""
+    text = (f"The upset of this study ({kind}): {upset.get('signal')} {sense} "
+            f"{upset.get(sense):g}{hold} in a pumping cycle.")
+    if kind != "rupture":
+        text += " Where this report says rupture it means this upset."
+    return f"<p><strong>{html.escape(text)}</strong></p>"
+
+
 def render(directory: str | Path) -> str:
     """The report page of the study in ``directory`` as an HTML string."""
     d = Path(directory)
@@ -752,6 +766,7 @@ def render(directory: str | Path) -> str:
         f"<p>Steps A → B → C of Rapp &amp; Schmehl, upset avoidance; pipeline "
         f"<code>{html.escape(str(pipeline.get('file')))}</code>, scale "
         f"{html.escape(str(pipeline.get('scale')))}; report written {now}.</p>",
+        _upset_line(settings.get("upset")),
         f"<nav>{nav}</nav>", *sections, "</body></html>", ""])
 
 

@@ -134,6 +134,7 @@ def test_the_tiny_study_report_renders_in_chromium(tiny: tuple[Path, Path]) -> N
     report = out / "report.html"
     text = report.read_text()
     assert "not run yet" not in text and "a tiny real study for the test suite" in text
+    assert "The upset of this study (rupture): tether_winch.force_kite above 1700" in text
     if chromium() is None:
         pytest.skip("chromium is not installed: `apt-get install -y chromium` (Debian)")
     page = load(report, {
