@@ -233,3 +233,43 @@ def test_the_shipped_pipeline_at_both_scales() -> None:
     assert smoke["sweep"]["seed"] == paper["sweep"]["seed"]  # only the sizes shrink
     with pytest.raises(ScenarioError, match="false_alarms.cycles"):
         load_pipeline("paper", overrides=["false_alarms.cycles=0"])
+
+
+MICRO = """\
+scenario: project
+upset: {kind: rupture, above: 1700.0}
+omega_0r: [0.05]
+sweep: {n_per_level: 20, max_levels: 1}
+power: {run: false}
+train_study: {n_per_level: 20, max_levels: 1}
+test_study: {n_per_level: 20, max_levels: 1}
+false_alarms: {cycles: 4}
+predictors: [threshold:0.02]
+"""
+
+
+def test_a_study_on_a_dask_scheduler_equals_local_workers(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]
+                                                          ) -> None:
+    """--scheduler: the same stages, the same numbers as local workers."""
+    distributed = pytest.importorskip("distributed")
+    file = tmp_path / "micro.yaml"
+    file.write_text(MICRO)
+    assert main(["study", str(file), "--out", str(tmp_path / "local"), "--workers", "2",
+                 "--no-report"]) == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        assert main(["study", str(file), "--out", str(tmp_path / "dask"), "--scheduler",
+                     cluster.scheduler_address, "--no-report"]) == 0
+    found = {}
+    for where in ("local", "dask"):
+        out = tmp_path / where
+        found[where] = (
+            [json.loads((out / s / "summary.json").read_text())["p_f"]
+             for s in ("sweep/w0.05", "train_ss", "test_ss")],
+            [{k: r.get(k) for k in RESULT_KEYS} for r in json.loads(
+                (out / "evaluate" / "detection.json").read_text())["predictors"]])
+    assert found["dask"] == found["local"]
+    assert found["local"][1][0]["n_fn_trials"] > 0  # there were ruptures to replay
+    assert not (tmp_path / "local" / "model").exists()  # no svm: no training stage
+    capsys.readouterr()
