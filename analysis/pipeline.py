@@ -141,6 +141,11 @@ def load_pipeline(path: str | Path, scale: str = PAPER_SCALE,
         raise ScenarioError([Problem(file, f"{resolved['reference_omega_0r']} is not one of "
                                      f"omega_0r {resolved['omega_0r']}",
                                      key="reference_omega_0r")])
+    if resolved["test_study"]["seed"] == resolved["train_study"]["seed"]:
+        raise ScenarioError([Problem(file, "the test study must be independent of the training "
+                                     "study: give it a seed of its own (both are "
+                                     f"{resolved['test_study']['seed']})",
+                                     key="test_study.seed")])
     resolved["case"].setdefault("predictor", next(
         (p for p in resolved["predictors"] if p != "none"), "none"))
     return resolved

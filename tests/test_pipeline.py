@@ -196,6 +196,7 @@ def test_bad_pipeline_files_name_the_file_and_the_key(tmp_path: Path,
         "upset: {kind: stal}": "upset.kind",
         "reference_omega_0r: 0.3": "reference_omega_0r",
         "predictors: [threshold:big]": "predictors.0",
+        "test_study: {seed: 10}": "test_study.seed",  # the training study's own seed
     }
     for text, key in cases.items():
         file = tmp_path / "bad.yaml"
