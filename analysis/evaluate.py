@@ -214,12 +214,12 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
                        f"{p.name}: nominal" if progress else None),
         }
     rows = detection_table(parsed, flown, threshold, summary, max_error_fraction)
+    (out / "detection.md").write_text(markdown(rows))  # detection.json last: the done marker
     write_json(out / "detection.json", {
         "test_study": str(study.resolve()), "scenario": scenario, "overrides": list(overrides),
         "upset": upset.to_json(), "threshold": threshold, "p_f_test_study": summary["p_f"],
         "fp_seeds": fp_seeds, "first_seed": first_seed, "force_set_traction": f_trac,
         "predictors": rows})
-    (out / "detection.md").write_text(markdown(rows))
     return rows
 
 

@@ -416,11 +416,11 @@ def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = rank(rows, params, max_days, measured)
-    paths = {"json": out / "ranking.json", "markdown": out / "ranking.md"}
-    paths["json"].write_text(json.dumps(result, indent=1) + "\n")
+    paths = {"markdown": out / "ranking.md", "json": out / "ranking.json"}
     paths["markdown"].write_text(markdown(result))
     paths["fp_fn_curve"] = fp_fn_figure(result, out / "fp_fn_curve.png")
     paths["loss_over_downtime"] = loss_figure(result, out / "loss_over_downtime.png")
+    paths["json"].write_text(json.dumps(result, indent=1) + "\n")  # last: the done marker
     return paths
 
 

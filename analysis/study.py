@@ -154,9 +154,10 @@ def run_study(out: Path, limit_state: Evaluator, dimension: int, threshold: floa
     if exact:
         summary["p_f_ratio"] = result.p_f / exact
     summary = clean(summary)
-    write_json(Path(out) / "summary.json", summary)
+    # summary.json last: a study that has one is finished (the pipeline's stage marker)
     ccdf.write(Path(out), result.ccdf, threshold, str((problem or {}).get("name")
                                                        or (problem or {}).get("file", "")))
+    write_json(Path(out) / "summary.json", summary)
     warn_errors(report, str(out))
     return result, summary
 
