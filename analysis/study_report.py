@@ -113,6 +113,11 @@ def _missing(what: str, folder: str) -> str:
             f"(no <code>{html.escape(folder)}</code>).</p>")
 
 
+def _not_part(what: str, why: str) -> str:
+    """A stage the pipeline leaves out (not one still to come)."""
+    return f"<p class='missing'>{html.escape(what)}: not part of this pipeline ({why}).</p>"
+
+
 def _data_uri(png: bytes) -> str:
     return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
 
@@ -339,7 +344,8 @@ def _ccdf_figure(curves: Sequence[tuple[str, dict[str, Any], str]]) -> bytes:
     return _png(fig)
 
 
-def sweep_section(d: Path, points: Sequence[dict[str, Any]], omega_ref: float) -> str:
+def sweep_section(d: Path, points: Sequence[dict[str, Any]], omega_ref: float,
+                  power_run: bool = True) -> str:
     """Step A: the p_f-vs-omega_0r table and figure, the CCDFs, the paper's points beside."""
     parts = ["<h2 id='sweep'>Step A: p_f against omega_0r</h2>"]
     if not points:
@@ -358,7 +364,9 @@ def sweep_section(d: Path, points: Sequence[dict[str, Any]], omega_ref: float) -
     parts.append(_table(("omega_0r (rad/s)", "p_f", "c.o.v.", "runs", "rupture runs",
                          "crashes", "mean cycle power (W, cycles)", "power gain",
                          "p_f ratio"), rows, left=()))
-    if not any(p["power_W"] is not None for p in points):
+    if not power_run:
+        parts.append(_not_part("the power campaigns", "power.run is false"))
+    elif not any(p["power_W"] is not None for p in points):
         parts.append(_missing("the power campaigns", "power/w*/campaign.json"))
     parts.append("<p>p_f: upset per pumping cycle by subset simulation, its in-run c.o.v.; "
                  "rupture runs: distinct runs in the failure domain; power: the Monte Carlo "
@@ -435,10 +443,13 @@ def _stop(md: Path) -> tuple[str, float, float] | None:
     return None if match is None else (match[1], float(match[2]), float(match[3]))
 
 
-def model_section(d: Path, upset_runs: int | None) -> str:
+def model_section(d: Path, upset_runs: int | None, trained: bool = True) -> str:
     """Step B: the ordered feature list beside the paper's, convergence, confusion matrix."""
     model = d / "model"
     parts = ["<h2 id='model'>Step B: the predictor</h2>"]
+    if not trained:
+        return "\n".join(parts + [_not_part("the trained model", "no svm among its "
+                                                                  "predictors")])
     if not (model / "features.csv").is_file():
         return "\n".join(parts + [_missing("the trained model", "model/features.csv")])
     ours = _features(model)
@@ -744,9 +755,12 @@ def render(directory: str | Path) -> str:
     train = _json(d / "train_ss" / "summary.json")
     sections = [
         settings_section(d, pipeline),
-        sweep_section(d, points, omega_ref),
+        sweep_section(d, points, omega_ref,
+                      bool((settings.get("power") or {}).get("run", True))),
         studies_section(d),
-        model_section(d, train["n_failure_evaluations"] if train else None),
+        model_section(d, train["n_failure_evaluations"] if train else None,
+                      any(p.split(":")[0] == "svm"
+                          for p in settings.get("predictors", ["svm"]))),
         detection_section(loaded, q99, features),
         loss_inputs_section(loaded, ref),
         ranking_section(d),

@@ -273,4 +273,8 @@ def test_a_study_on_a_dask_scheduler_equals_local_workers(tmp_path: Path,
     assert found["dask"] == found["local"]
     assert found["local"][1][0]["n_fn_trials"] > 0  # there were ruptures to replay
     assert not (tmp_path / "local" / "model").exists()  # no svm: no training stage
+    assert main(["report", str(tmp_path / "local")]) == 0
+    page = (tmp_path / "local" / "report.html").read_text()
+    assert "the power campaigns: not part of this pipeline (power.run is false)" in page
+    assert "the trained model: not part of this pipeline (no svm among its predictors)" in page
     capsys.readouterr()
