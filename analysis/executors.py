@@ -114,10 +114,9 @@ class AWEModel:
         signal = upset.signal
         if signal not in system.log_columns:
             raise ValueError(f"signal {signal!r} is not logged by {self.scenario}")
-        kept = rundata.KEPT_SIGNALS + (signal,) if self.signals is None else self.signals
         if self.keep_csv != "none":  # a declared signal the scenario lacks fails here, once
             rundata.select(system.log_columns, np.zeros((0, len(system.log_columns))),
-                           kept, required=self.signals is not None)
+                           self.signals, also=(signal,))
 
         def evaluate(sample: Sample) -> Outcome:
             if sample.u is not None:
@@ -137,8 +136,8 @@ class AWEModel:
             if self.keep_csv == "all" or (self.keep_csv == "failures" and failed):
                 name = csv_name(sample)
                 rundata.write(Path(str(self.csv_dir)) / name, result.time,
-                              *rundata.select(result.columns, result.data, kept,
-                                              required=self.signals is not None))
+                              *rundata.select(result.columns, result.data, self.signals,
+                                              also=(signal,)))
                 outcome.csv = f"{Path(str(self.csv_dir)).name}/{name}"
             return outcome
 

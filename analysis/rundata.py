@@ -35,23 +35,22 @@ KEPT_SIGNALS: tuple[str, ...] = (
 DIGITS = 9  # significant digits: far below the models' accuracy, a third smaller than 17
 
 def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | None,
-           required: bool | None = None) -> tuple[list[str], np.ndarray]:
+           also: Sequence[str] = ()) -> tuple[list[str], np.ndarray]:
     """The kept columns of a run's logged ``data`` (rows x ``columns``).
 
-    ``signals`` None keeps :data:`KEPT_SIGNALS` that the run has; a declared
-    list must be found in full (unless ``required`` is False: then the signals the
-    run lacks are left out), and ``["all"]`` keeps every logged column.
+    ``signals`` None keeps :data:`KEPT_SIGNALS` and ``also`` (the study's upset signal),
+    those the run has; a declared list must be found in full, and ``["all"]`` keeps
+    every logged column.
     """
     index = {c: i for i, c in enumerate(columns)}
     if signals is not None and list(signals) == ["all"]:
         return list(columns), data
-    wanted = KEPT_SIGNALS if signals is None else tuple(dict.fromkeys(signals))
-    required = signals is not None if required is None else required
+    wanted = tuple(dict.fromkeys((*KEPT_SIGNALS, *also) if signals is None else signals))
     names, parts = [], []
     for name in wanted:
         if name in index:
             parts.append(data[:, index[name]])
-        elif not required:
+        elif signals is None:
             continue
         else:
             raise ValueError(f"declared signal {name!r} is not logged by the scenario "
