@@ -57,7 +57,7 @@ def tangential_attitude(position_o: np.ndarray, quat: np.ndarray) -> tuple[np.nd
 
 
 def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[str, Any]:
-    """The two runs of one test rupture: ``{"id", "threshold", "without", "with"}``."""
+    """The two runs of one test rupture: ``{"id", "predictor", "upset", "without", "with"}``."""
     from kiteguard.orchestrator.master import System
     from kiteguard.orchestrator.scenario import load_scenario
 
@@ -76,7 +76,7 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
     for label, extra in (("without", ()), ("with", spec.overrides)):
         sc = load_scenario(problem["file"], overrides + list(extra) + ["execution=in_process"])
         runs[label] = System(sc).run(theta=theta)
-    return {"id": key, "threshold": float(summary["threshold"]), "predictor": spec.name,
+    return {"id": key, "predictor": spec.name,
             "upset": study_upset(study) or Upset(), **runs}
 
 

@@ -281,16 +281,17 @@ class Pipeline:
             "n_windows": training["n_windows"], "holdout_mcc": training["holdout"]["mcc"],
             "holdout_confusion": {"tp": int(tp), "fn": int(fn), "fp": int(fp), "tn": int(tn)}})
 
-    def predictor_specs(self) -> list[str]:
-        """The predictors as :func:`.evaluate.parse_predictor` specs."""
-        model = str((self.out / "model").resolve())
-        return [f"svm:{model}" if p == "svm" else p for p in self.s["predictors"]]
+    def spec(self, predictor: str) -> str:
+        """A pipeline's predictor as a :func:`.evaluate.parse_predictor` spec ("svm" is the
+        model this study trains)."""
+        return f"svm:{(self.out / 'model').resolve()}" if predictor == "svm" else predictor
 
     def _evaluate(self, folder: Path) -> None:
         from .evaluate import evaluate
 
         fa = self.s["false_alarms"]
-        evaluate(self.out / "test_ss", folder, self.predictor_specs(), fp_seeds=fa["cycles"],
+        evaluate(self.out / "test_ss", folder, [self.spec(p) for p in self.s["predictors"]],
+                 fp_seeds=fa["cycles"],
                  first_seed=fa["first_seed"], resume=True, fmu_dir=self.fmu_dir,
                  progress=self.progress, **self.where)
 
@@ -306,22 +307,18 @@ class Pipeline:
 
     def _case(self, folder: Path) -> None:
         from .case_figure import FORCE, draw, fly_case
-        from .evaluate import parse_predictor, traction_set_point
+        from .evaluate import parse_predictor
 
-        spec = self.s["case"]["predictor"]
-        spec = f"svm:{(self.out / 'model').resolve()}" if spec == "svm" else spec
-        study = self.out / "test_ss"
-        summary = json.loads((study / "summary.json").read_text())
-        problem = summary["problem"]
-        predictor = parse_predictor(spec, traction_set_point(problem["file"],
-                                                             problem["overrides"]))
-        avoided = self._avoided(predictor.slug, float(summary["threshold"]))
-        if avoided is None and not _has_rupture(self.out / "evaluate"):
+        spec = self.spec(self.s["case"]["predictor"])
+        table = json.loads((self.out / "evaluate" / "detection.json").read_text())
+        predictor = parse_predictor(spec, table["force_set_traction"])
+        avoided = self._avoided(predictor.slug, float(table["threshold"]))
+        if avoided is None and not table["predictors"][0]["n_fn_trials"]:
             write_json(folder / "case.json", {"test_id": None, "predictor": predictor.name,
                                               "avoided": None,
                                               "note": "the test study has no rupture"})
             return
-        case = fly_case(study, spec, avoided)
+        case = fly_case(self.out / "test_ss", spec, avoided)
         draw(case, folder / "case.png")
         force = {k: float(case[k].signal(FORCE).max()) for k in ("with", "without")}
         write_json(folder / "case.json", {
@@ -375,12 +372,6 @@ def _records(journal: Path) -> list[dict[str, Any]]:
     path = journal / "records.jsonl"
     return ([json.loads(line) for line in path.read_text().splitlines()]
             if path.is_file() else [])
-
-
-def _has_rupture(evaluation: Path) -> bool:
-    """The test study had ruptures to replay (evaluate's 'none' row has trials)."""
-    table = json.loads((evaluation / "detection.json").read_text())
-    return bool(table["predictors"][0]["n_fn_trials"])
 
 
 def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
