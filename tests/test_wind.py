@@ -27,9 +27,10 @@ def make_wind(**params) -> WindModel:
 
 
 def turbulence_series(height: float, airspeed: float, n: int, seed: int,
-                      intensity: int = 2, direction: float = 0.0) -> np.ndarray:
+                      intensity: int = 2, direction: float = 0.0,
+                      turbulence_w20: float = -1.0) -> np.ndarray:
     """Turbulence (u, v, w along the mean-wind axes) at a fixed point, one row per sample."""
-    wind = make_wind(intensity=intensity, direction=direction)
+    wind = make_wind(intensity=intensity, direction=direction, turbulence_w20=turbulence_w20)
     wind.position_O_z, wind.airspeed = -height, airspeed
     wind.initialize()
     eta = np.random.default_rng(seed).standard_normal((n, 3))
@@ -102,6 +103,26 @@ def test_scales_and_intensities_follow_mil_f_8785c() -> None:
         low, high = dryden_scales(1000 * FT, level), dryden_scales(2000 * FT, level)
         mid = dryden_scales(1500 * FT, level)
         assert mid == pytest.approx(tuple(0.5 * (a + b) for a, b in zip(low, high, strict=True)))
+
+
+def test_turbulence_w20_sets_the_low_altitude_intensity_only() -> None:
+    """The Toolbox block's 'wind speed at 6 m': sigma_w = 0.1 W20 below 1000 ft, the
+    category's sigma above 2000 ft, the same interpolation between."""
+    w20 = 9.8
+    for level in (1, 2, 3):
+        low = dryden_scales(300 * FT, level, w20)
+        k = 0.177 + 0.000823 * 300.0
+        assert low[3] == pytest.approx(0.1 * w20) and low[2] == pytest.approx(0.1 * w20 / k**0.4)
+        assert low[:2] == dryden_scales(300 * FT, level)[:2]  # scale lengths unchanged
+        assert dryden_scales(3000 * FT, level, w20) == dryden_scales(3000 * FT, level)
+        mid = dryden_scales(1500 * FT, level, w20)
+        ends = dryden_scales(1000 * FT, level, w20), dryden_scales(2000 * FT, level, w20)
+        assert mid == pytest.approx(tuple(0.5 * (a + b) for a, b in zip(*ends, strict=True)))
+    assert dryden_scales(300 * FT, 2, -1.0) == dryden_scales(300 * FT, 2)  # negative: the category
+    assert dryden_scales(300 * FT, 0, w20)[2:] == (0.0, 0.0)  # intensity 0: no turbulence
+    # and the component's turbulence has that variance
+    x = turbulence_series(40.0, 25.0, 100_000, seed=3, turbulence_w20=w20)[4000:, 2]
+    assert np.std(x) == pytest.approx(0.1 * w20, rel=0.05)
 
 
 @pytest.mark.parametrize("channel", [0, 1, 2])

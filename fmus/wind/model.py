@@ -48,31 +48,35 @@ def shear_speed(height: float, speed_ref: float, height_ref: float, roughness: f
 
 
 @njit(cache=True)
-def _low_altitude(h_ft: float, intensity: int) -> tuple[float, float, float, float]:
-    """L_u, L_w, sigma_u, sigma_w of the low-altitude forms at h_ft feet."""
+def _low_altitude(h_ft: float, w20: float) -> tuple[float, float, float, float]:
+    """L_u, L_w, sigma_u, sigma_w of the low-altitude forms at h_ft feet for W20 in m/s."""
     k = 0.177 + 0.000823 * h_ft
-    sigma_w = 0.1 * INTENSITY_W20[intensity]
+    sigma_w = 0.1 * w20
     return h_ft / k**1.2 * FT, h_ft * FT, sigma_w / k**0.4, sigma_w
 
 
 @njit(cache=True)
-def dryden_scales(height: float, intensity: int) -> tuple[float, float, float, float]:
+def dryden_scales(height: float, intensity: int, w20: float = -1.0
+                  ) -> tuple[float, float, float, float]:
     """Scale lengths L_u (= L_v), L_w and intensities sigma_u (= sigma_v), sigma_w in SI.
 
-    Low-altitude forms below 1000 ft, the 1750 ft values above 2000 ft,
-    linear interpolation in between; the height is limited to >= 10 ft as in
-    the Toolbox block.
+    Low-altitude forms below 1000 ft with the intensity ``w20`` (m/s; negative:
+    the category's, ``INTENSITY_W20``), the 1750 ft values of the category above
+    2000 ft, linear interpolation in between; the height is limited to >= 10 ft
+    as in the Toolbox block.
     """
     if intensity == 0:
         return 1.0, 1.0, 0.0, 0.0
+    if w20 < 0.0:
+        w20 = INTENSITY_W20[intensity]
     high = INTENSITY_SIGMA_HIGH[intensity]
     h_ft = max(height / FT, 10.0)
     if h_ft <= 1000.0:
-        return _low_altitude(h_ft, intensity)
+        return _low_altitude(h_ft, w20)
     if h_ft >= 2000.0:
         return L_HIGH, L_HIGH, high, high
     a = (h_ft - 1000.0) / 1000.0
-    l_u, l_w, sigma_u, sigma_w = _low_altitude(1000.0, intensity)
+    l_u, l_w, sigma_u, sigma_w = _low_altitude(1000.0, w20)
     return ((1 - a) * l_u + a * L_HIGH, (1 - a) * l_w + a * L_HIGH,
             (1 - a) * sigma_u + a * high, (1 - a) * sigma_w + a * high)
 
@@ -92,6 +96,10 @@ class WindModel(Ports):
                   minimum=-7.0, maximum=7.0),
         Parameter("intensity", 2, "1", "turbulence: 0 none, 1 light, 2 moderate, 3 severe",
                   "Integer", minimum=0, maximum=3),
+        Parameter("turbulence_w20", -1.0, "m/s", "W20 of the low-altitude turbulence "
+                  "intensity (the Toolbox block's 'wind speed at 6 m'; negative: the "
+                  "intensity category's 15, 30 or 45 kt); above 2000 ft the category's sigma",
+                  minimum=-1.0, maximum=60.0),
     )
 
     def __init__(self) -> None:
@@ -108,7 +116,8 @@ class WindModel(Ports):
         self._publish_profile()
         self._state[:] = 0.0
         self._settings = (float(self.speed_ref), float(self.height_ref), float(self.roughness),
-                          float(self.direction), int(self.intensity))
+                          float(self.direction), int(self.intensity),
+                          float(self.turbulence_w20))
         _publish(self.inputs, self.outputs, self._state, *self._settings[:4])
 
     def step(self, t: float, h: float) -> None:
@@ -123,19 +132,19 @@ class WindModel(Ports):
 @njit(cache=True)
 def _step(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, t: float, h: float,
           speed_ref: float, height_ref: float, roughness: float, direction: float,
-          intensity: int) -> None:
+          intensity: int, w20: float) -> None:
     """Draw the filters forward at every 10 Hz sample instant in [t, t + h); the wind at t + h."""
     while state[NEXT_SAMPLE] < t + h - 1e-9:
         if state[NEXT_SAMPLE] >= t - 1e-9:
-            _sample(inputs, state, intensity)
+            _sample(inputs, state, intensity, w20)
         state[NEXT_SAMPLE] += SAMPLE_TIME
     _publish(inputs, outputs, state, speed_ref, height_ref, roughness, direction)
 
 
 @njit(cache=True)
-def _sample(inputs: np.ndarray, state: np.ndarray, intensity: int) -> None:
+def _sample(inputs: np.ndarray, state: np.ndarray, intensity: int, w20: float) -> None:
     """One sample of the three discrete Dryden filters driven by the noise inputs eta."""
-    l_uv, l_w, sigma_uv, sigma_w = dryden_scales(-inputs[IN_POSITION_Z], intensity)
+    l_uv, l_w, sigma_uv, sigma_w = dryden_scales(-inputs[IN_POSITION_Z], intensity, w20)
     v_t = max(inputs[IN_AIRSPEED], 0.0) * SAMPLE_TIME
     for i in range(3):
         length, sigma = (l_w, sigma_w) if i == 2 else (l_uv, sigma_uv)
