@@ -22,6 +22,7 @@ from kiteguard.fmus.common.vehicle import (
     DEFLECTION_LIMITS,
     DRUM_FRICTION,
     DRUM_INERTIA,
+    DRUM_RADIUS,
     JX,
     JXZ,
     JY,
@@ -322,6 +323,26 @@ def test_winch_without_feedforward_is_the_papers_plain_pi() -> None:
     assert tau == limit and frozen == integral  # saturated: anti-windup
     on, _ = torque(0.0, 0.01, 1600.0, 1600.0, 4.0, -5.0, math.inf, *GAINS, True)
     assert torque(0.0, 0.01, 1600.0, 1600.0, 4.0, -5.0, math.inf, *GAINS)[0] == on
+
+
+@pytest.mark.parametrize("bumpless", [False, True])
+def test_bumpless_plain_pi_starts_holding_the_drum_and_keeps_its_integral(bumpless: bool
+                                                                          ) -> None:
+    """winch_bumpless: the plain PI's first torque holds the drum at the measured load
+    (-r F_ground + c_f omega, aside from one step of k_i e h and of the set-point filter,
+    well under 0.01 N m) and a mode switch keeps the
+    integral; without it the integral starts at zero and every switch zeroes it."""
+    c, _, _ = _crosswind_controller(winch_load_feedforward=False, winch_bumpless=bumpless,
+                                    initial_mode=TO_TRACTION)
+    force, speed, r = c.tether_force_ground, c.reel_speed, DRUM_RADIUS
+    error = force - c.state[State.force_set]
+    hold = -r * force + DRUM_FRICTION * speed / r
+    first = hold if bumpless else c.kp * error
+    assert c.winch_torque_cmd == pytest.approx(first + c.ki * error * 0.01, abs=0.01)
+    assert abs(hold - c.kp * error) > 10.0  # the two starts are far apart
+    integral = c.state[State.integral]
+    enter(c.params, c.inputs, c.state, RETRACTION)
+    assert c.state[State.integral] == (integral if bumpless else 0.0)
 
 
 def test_winch_reel_speed_floor_stops_reeling_in() -> None:

@@ -59,7 +59,7 @@ from numba import njit
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.roles import role_variables
-from ..common.vehicle import DRUM_RADIUS, MASS, REEL_SPEED_MIN
+from ..common.vehicle import DRUM_FRICTION, DRUM_RADIUS, MASS, REEL_SPEED_MIN
 from .flight import allocate, bank_angle, body_rate_command, reference_model
 from .guidance import (
     angle_rates,
@@ -270,6 +270,11 @@ class PumpingCycleController(Ports):
                   "friction torque and bound the PI part by the drum's acceleration limit, with "
                   "the reel-speed floors and the airspeed reserve's ceiling; false: the paper's "
                   "plain PI from the force error to the torque", "Boolean"),
+        Parameter("winch_bumpless", False, "1", "winch: bumpless PI, its integral starting at "
+                  "the torque that holds the drum (r F_ground - c_f omega) and kept across mode "
+                  "switches; false: zero at the start and at every switch (without the load "
+                  "feed-forward the integral carries the whole load torque, about r F)",
+                  "Boolean"),
         Parameter("torque_limit", 400.0, "N.m", "drum torque limit",
                   minimum=0.0, maximum=1e5),
         Parameter("initial_mode", LAUNCH, "1", "flight mode at t = 0 (0 launch, 4 transition "
@@ -330,6 +335,8 @@ def advance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: 
     if state[State.started] == 0.0:  # enter the initial mode with the plant's first outputs
         state[State.started] = 1.0
         enter(params, inputs, state, state[State.mode])
+        if params[Param.winch_bumpless] != 0.0:
+            state[State.integral] = holding_integral(params, inputs, state[State.force_set])
     u_o, du_o = guidance(params, inputs, state, outputs, h)
     set_point(params, inputs, state, h)
     chi, gamma = course_and_path_angle(load(inputs, Input.velocity_O_x))
@@ -370,11 +377,12 @@ def publish(params: np.ndarray, state: np.ndarray, outputs: np.ndarray) -> None:
 
 @njit(cache=True)
 def enter(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, mode: float) -> None:
-    """Switch mode: reset the winch integral, set up the glide path, restart the rotation,
-    count cycles."""
+    """Switch mode: reset the winch integral (if so set), set up the glide path, restart the
+    rotation, count cycles."""
     previous = state[State.mode]
     state[State.mode] = mode
-    state[State.integral] = 0.0
+    if params[Param.winch_bumpless] == 0.0:
+        state[State.integral] = 0.0
     if mode == RETRACTION or mode == LAUNCH:
         store(state, State.line_start, load(inputs, Input.position_O_x))
         store(state, State.line_end, waypoint(params, state[State.trigger_s]))
@@ -579,6 +587,20 @@ def attitude_and_rates(params: np.ndarray, inputs: np.ndarray, state: np.ndarray
                                beta)
     store(state, State.hedge, sub(nu_omega, achieved))
     return delta
+
+
+@njit(cache=True)
+def holding_integral(params: np.ndarray, inputs: np.ndarray, force_set: float) -> float:
+    """Winch PI integral whose torque holds the drum: zero acceleration at the measured load.
+
+    The plain PI's torque is the drum's whole load, -r F_ground + c_f omega; with the load
+    feed-forward the integral carries only the residual, zero.
+    """
+    if params[Param.winch_load_feedforward] != 0.0:
+        return 0.0
+    force = inputs[Input.tether_force_ground]
+    hold = -DRUM_RADIUS * force + DRUM_FRICTION * inputs[Input.reel_speed] / DRUM_RADIUS
+    return hold - params[Param.kp] * (force - force_set)
 
 
 @njit(cache=True)
