@@ -5,11 +5,20 @@
 # alpha_set): no measured-tension term (force_excess_gain 0), no airspeed reserve, the
 # measured airspeed and acceleration unfiltered (bandwidths 1e12 rad/s), no lift priority
 # (lift_priority_alpha 90 deg: the C_L limit never acts), and the winch is the paper's plain
-# PI from the force error to the torque (no load feed-forward, no reel-speed floors). Kept
+# PI from the force error to the torque (no load feed-forward, no reel-speed floors), made
+# bumpless: its integral starts at the torque that holds the drum and is kept across mode
+# switches (winch_bumpless; zeroing it dropped the whole load torque at the start and at
+# every switch, the source of the transition ruptures of up to 13 kN). Kept
 # from the project's controller: the path rotation with its 1 deg freeze, the set-point
 # shaping, the retraction trigger, and the traction force margin that adapts alpha_set to
 # 5 deg (without it the wing and the winch both hold F_set and the reel-out speed is left
 # undetermined: the tether stops short of its 800 m and no cycle ends).
+#
+# Calibrated, the paper publishing neither (studies/calibration): the winch PI's gains for
+# the plain PI (kp 0.3 m, ki 0.025 m/s; the defaults were tuned for the feed-forward winch),
+# and the Dryden low-altitude intensity, W20 = 9.8 m/s: the "wind speed at 6 m" of the
+# Toolbox's Dryden block set to the shear block's own W20 (which matches the paper's Fig.
+# shear), with the moderate (1e-3) high-altitude intensity above 2000 ft.
 #
 # One run is one pumping cycle: it ends at the end of the retraction (cycle_count 1), at
 # 400 s at the latest. A study counts a rupture when F_t, the tether force at the aircraft,
@@ -26,7 +35,7 @@ components:
   wind:
     fmu: builtin:wind
     step_size: 0.1
-    parameters: {intensity: 2}
+    parameters: {intensity: 2, turbulence_w20: 9.8}
   aircraft:
     fmu: builtin:aircraft
     parameters: {position0_O_x: 76.195, position0_O_y: -189.292, position0_O_z: -284.364,
@@ -39,6 +48,7 @@ components:
     fmu: builtin:controller
     parameters: {initial_mode: 4, force_excess_gain: 0.0, airspeed_reserve_gain: 0.0,
                  airspeed_bandwidth: 1.0e+12, accel_bandwidth: 1.0e+12,
-                 lift_priority_alpha: 1.5707963267948966, winch_load_feedforward: false}
+                 lift_priority_alpha: 1.5707963267948966, winch_load_feedforward: false,
+                 winch_bumpless: true, kp: 0.3, ki: 0.025}
 logging:
   interval: 0.1

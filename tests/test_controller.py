@@ -563,7 +563,8 @@ def test_the_paper_profile_flies_one_pumping_cycle(fmu_dir: Path) -> None:
     assert scenario.components["controller"].parameters == {
         "initial_mode": TO_TRACTION, "force_excess_gain": 0.0, "airspeed_reserve_gain": 0.0,
         "airspeed_bandwidth": 1e12, "accel_bandwidth": 1e12,
-        "lift_priority_alpha": math.pi / 2, "winch_load_feedforward": False}
+        "lift_priority_alpha": math.pi / 2, "winch_load_feedforward": False,
+        "winch_bumpless": True, "kp": 0.3, "ki": 0.025}
     summary = System(scenario, fmu_dir, execution="in_process").run(seed=1).summary
     assert summary["status"] == "ok" and summary["end_reason"] == "stop_when"
     assert summary["cycles_completed"] == 1 and not summary["crashed"]
