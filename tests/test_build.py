@@ -76,6 +76,7 @@ def test_fmus_bundle_the_hashed_package_only(fmu_dir: Path) -> None:
         assert f"resources/kiteguard_{role}_{digest}.py" in names
 
 
+@pytest.mark.slow
 def test_running_fmus_use_their_bundled_code_not_the_installed_package(fmu_dir: Path) -> None:
     """All pythonfmu FMUs share one interpreter: the hashed name keeps their modules apart."""
     System(load_scenario("default", ["stop_time=0.1"]), fmu_dir).run()

@@ -85,6 +85,7 @@ def _kept(study: Path, record: dict) -> bytes:
         return f.read()
 
 
+@pytest.mark.slow
 def test_an_awe_study_keeping_csvs_is_worker_count_independent_and_resumes(
         tmp_path: Path, fmu_dir: Path, capsys) -> None:
     def study(name: str, workers: int, *extra: str) -> Path:

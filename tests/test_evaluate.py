@@ -47,6 +47,7 @@ def test_predictor_specs() -> None:
             parse_predictor(bad, 1600.0)
 
 
+@pytest.mark.slow
 def test_every_test_rupture_is_replayed_and_judged(test_study: Path,
                                                    evaluated: tuple[Path, list[dict]]) -> None:
     out, rows = evaluated
@@ -72,6 +73,7 @@ def test_every_test_rupture_is_replayed_and_judged(test_study: Path,
         assert all(r["run"]["alarm"] and r["run"]["end_reason"] == "stop_when" for r in fn)
 
 
+@pytest.mark.slow
 def test_false_alarms_cost_energy_and_match_the_cdf_rule(evaluated: tuple[Path, list[dict]]
                                                          ) -> None:
     _, rows = evaluated
@@ -84,6 +86,7 @@ def test_false_alarms_cost_energy_and_match_the_cdf_rule(evaluated: tuple[Path, 
     assert low["n_false_alarms"] >= round(low["pr_fp_eq"] * 6)
 
 
+@pytest.mark.slow
 def test_resume_runs_nothing_again_and_gives_the_same_table(
         test_study: Path, evaluated: tuple[Path, list[dict]]) -> None:
     out, rows = evaluated
@@ -115,6 +118,7 @@ def test_attitude_to_the_tangential_plane_on_hand_made_poses() -> None:
     assert abs(abs(phi[2]) - 0.3) < 1e-12  # a roll about the nose, in the tangential plane
 
 
+@pytest.mark.slow
 def test_case_figure_of_a_test_rupture(test_study: Path, tmp_path: Path) -> None:
     from kiteguard.analysis.case_figure import draw, fly_case
 

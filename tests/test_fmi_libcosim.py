@@ -58,6 +58,7 @@ os._exit(0)  # libcosim keeps the FMUs loaded to the end: leave without unloadin
 """
 
 
+@pytest.mark.slow
 def test_libcosim_runs_the_closed_loop_cycle_like_kiteguard(tmp_path: Path,
                                                             fmu_dir: Path) -> None:
     pytest.importorskip("libcosimpy")

@@ -78,6 +78,7 @@ def _results(out: Path) -> dict[str, Any]:
     }
 
 
+@pytest.mark.slow
 def test_the_tiny_study_runs_every_stage(tiny: tuple[Path, Path]) -> None:
     _, out = tiny
     stages = json.loads((out / "stages.json").read_text())["stages"]
@@ -113,6 +114,7 @@ def test_the_tiny_study_runs_every_stage(tiny: tuple[Path, Path]) -> None:
     assert (out / "ranking_measured" / "loss_over_downtime.png").is_file()
 
 
+@pytest.mark.slow
 def test_the_avoidance_ends_with_each_predictor_in_the_loop(tiny: tuple[Path, Path]) -> None:
     """Every flight in which a predictor (threshold or SVM) raised the flag still flies its
     pumping cycle to the end of the retraction: the avoidance ends and traction resumes."""
@@ -126,6 +128,7 @@ def test_the_avoidance_ends_with_each_predictor_in_the_loop(tiny: tuple[Path, Pa
                    for r in alarmed), slug
 
 
+@pytest.mark.slow
 def test_the_tiny_study_report_renders_in_chromium(tiny: tuple[Path, Path]) -> None:
     """The report of a real pipeline run: every section there, every image loads."""
     from headless import chromium, load
@@ -147,6 +150,7 @@ def test_the_tiny_study_report_renders_in_chromium(tiny: tuple[Path, Path]) -> N
                                        "ranking", "case"]
 
 
+@pytest.mark.slow
 def test_a_killed_study_continues_to_the_same_result(tiny: tuple[Path, Path],
                                                      tmp_path: Path) -> None:
     """SIGKILL in the middle of the evaluation, then the same command: the same numbers."""
@@ -178,6 +182,7 @@ def test_a_killed_study_continues_to_the_same_result(tiny: tuple[Path, Path],
     assert evaluation[0]["resumed"] is True
 
 
+@pytest.mark.slow
 def test_a_directory_of_other_settings_is_refused(tiny: tuple[Path, Path], tmp_path: Path,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
     file, out = tiny
@@ -249,6 +254,7 @@ predictors: [threshold:0.02]
 """
 
 
+@pytest.mark.slow
 def test_a_study_on_a_dask_scheduler_equals_local_workers(tmp_path: Path,
                                                           capsys: pytest.CaptureFixture[str]
                                                           ) -> None:

@@ -104,6 +104,7 @@ def _sleepy_monitor(folder: Path) -> Path:
                       " sleep(600); }")
 
 
+@pytest.mark.slow
 def test_a_component_that_sleeps_becomes_a_recorded_time_out(tmp_path: Path,
                                                              fmu_dir: Path) -> None:
     """Calm, turbulent, calm: the turbulent run hangs and is killed at the limit; the next
@@ -162,6 +163,7 @@ def test_the_process_pool_stops_its_idle_sandboxes_at_exit() -> None:
     assert "ResourceWarning" not in done.stderr and "still running" not in done.stderr
 
 
+@pytest.mark.slow
 def test_local_sandboxes_and_dask_agree_bit_for_bit(fmu_dir: Path) -> None:
     """One short AWE run per sample: 1 and 2 local workers and a Dask LocalCluster give
     identical values; a model that cannot be built makes every sample an error."""
@@ -186,6 +188,7 @@ def test_local_sandboxes_and_dask_agree_bit_for_bit(fmu_dir: Path) -> None:
     assert np.array_equal(remote.g, local.g)
 
 
+@pytest.mark.slow
 def test_kept_data_is_compact_and_step_b_reads_it(tmp_path: Path, fmu_dir: Path,
                                                   capsys: pytest.CaptureFixture) -> None:
     """--keep-csv all: one .csv.gz per run with the kept signals, named in its record, whose
@@ -237,6 +240,7 @@ def test_kept_data_is_compact_and_step_b_reads_it(tmp_path: Path, fmu_dir: Path,
     capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_an_ss_study_survives_twenty_random_sigkills(tmp_path: Path) -> None:
     """Twenty SIGKILLs of ``kiteguard ss`` (with two sandbox workers), most during --resume:
     the final records and summary equal an uninterrupted study's, each id exactly once."""
@@ -255,6 +259,7 @@ def test_an_ss_study_survives_twenty_random_sigkills(tmp_path: Path) -> None:
     assert not wait_for_no_sandboxes(before)
 
 
+@pytest.mark.slow
 def test_an_mc_campaign_survives_random_sigkills(tmp_path: Path, fmu_dir: Path) -> None:
     """Five SIGKILLs of ``kiteguard mc`` on a real scenario: same records and statistics as
     an uninterrupted campaign, each seed exactly once."""

@@ -20,7 +20,7 @@ from kiteguard.analysis.study_report import write_report
 needs_chromium = pytest.mark.skipif(
     chromium() is None, reason="chromium is not installed: `apt-get install -y chromium` "
                                "(Debian) runs the headless-browser test of the study report")
-pytestmark = needs_chromium
+pytestmark = [needs_chromium, pytest.mark.slow]
 
 PROBES = {
     "images": "Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth])",
