@@ -169,8 +169,10 @@ def run_tests(repo: Path, env: dict[str, str], args: list[str], timeout: float
               ) -> tuple[str, float]:
     start = time.perf_counter()
     try:
+        # -m "": the targets' tests marked slow as well, which the default run leaves out
         done = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-                               *args], cwd=repo, env=env, capture_output=True, timeout=timeout)
+                               "-m", "", *args], cwd=repo, env=env, capture_output=True,
+                              timeout=timeout)
         outcome = "survived" if done.returncode == 0 else "killed"
     except subprocess.TimeoutExpired:
         outcome = "timeout"
