@@ -1,5 +1,5 @@
 """The ``kiteguard`` command line: build, check, run, export-ssp, ss, mc, train, evaluate,
-study, report.
+mechanism, study, report.
 
 It sits above both the master (:mod:`kiteguard.orchestrator`) and the analysis, so
 neither imports the other's front end: one table of handlers, one mapping from the
@@ -206,6 +206,33 @@ def _parser() -> argparse.ArgumentParser:
     _where_args(p, "all cores")
     _fmu_dir_arg(p)
 
+    p = sub.add_parser("mechanism", help="the rupture mechanism of a study's upset runs",
+                       description="For every upset run of STUDY (a 'kiteguard ss' or 'mc' "
+                                   "folder with its kept data, --keep-csv failures): the upset's "
+                                   "time in the cycle and flight mode, the F_t rise, the share "
+                                   "at the winch acceleration limit and the limit switches over "
+                                   "the last 2 s, reel speed, airspeed and alpha at the peak; "
+                                   "a summary; each predictor's lead time where an evaluation "
+                                   "exists; airspeed over alpha against nominal traction "
+                                   "samples with a separating line. Writes mechanism.json and "
+                                   "mechanism.md (see docs/mechanism.md).")
+    p.add_argument("study", type=Path, help="folder of a finished study")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: STUDY)")
+    p.add_argument("--evaluation", type=Path, default=None, metavar="EVAL_DIR",
+                   help="a 'kiteguard evaluate' folder of STUDY, for the lead times "
+                        "(default: evaluate/ beside STUDY if its detection.json names STUDY)")
+    p.add_argument("--nominal", type=Path, action="append", default=None, metavar="STUDY2",
+                   help="studies whose nominal runs (kept with --keep-csv all) give the "
+                        "nominal traction samples (default: STUDY; repeatable)")
+    p.add_argument("--nominal-samples", type=int, default=None, metavar="N",
+                   help="nominal runs sampled, one random traction sample each (default 500)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the nominal sampling (default 0)")
+    p.add_argument("--fly", action="store_true",
+                   help="fly the upset runs whose data were not kept again from their theta "
+                        "(bit for bit the study's runs) and keep them in OUT/mechanism_runs")
+    _where_args_only(p, "all cores")
+    _fmu_dir_arg(p)
+
     p = sub.add_parser("study", help="a whole study from one pipeline file: steps A, B, C and "
                                      "the report",
                        description="Run the pipeline file (or a built-in one: paper) into DIR: "
@@ -363,6 +390,20 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _mechanism(args: argparse.Namespace) -> int:
+    from .mechanism import MECHANISM_JSON, MECHANISM_MD, N_NOMINAL, markdown, run_mechanism
+
+    if args.scheduler:
+        raise StudyError("mechanism flies its runs on local workers only (--workers)")
+    out = args.out or args.study
+    result = run_mechanism(args.study, out, args.evaluation, args.nominal, args.fly,
+                           args.nominal_samples or N_NOMINAL, args.seed, args.workers,
+                           str(args.fmu_dir) if args.fmu_dir else None)
+    print(markdown(result), end="")
+    print(f"written: {out / MECHANISM_JSON}, {out / MECHANISM_MD}")
+    return 0
+
+
 def _study(args: argparse.Namespace) -> int:
     from .pipeline import run_pipeline
 
@@ -377,7 +418,7 @@ def _study(args: argparse.Namespace) -> int:
 HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
     "build": _build, "check": _check, "run": _run, "export-ssp": _export_ssp,
     "report": _report, "train": _train, "ss": _ss, "mc": _mc, "evaluate": _evaluate,
-    "study": _study,
+    "mechanism": _mechanism, "study": _study,
 }
 
 

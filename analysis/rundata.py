@@ -27,6 +27,8 @@ KEPT_SIGNALS: tuple[str, ...] = (
     "tether_winch.force_kite", "tether_winch.force_ground", "controller.tether_force_set",
     "controller.flight_mode", "controller.cycle_count",
     "tether_winch.reel_speed", "tether_winch.mechanical_power",
+    # the rupture mechanism (analysis/mechanism.py): the winch's bang-bang, the airspeed
+    "tether_winch.winch_acceleration", "aircraft.airspeed",
     # step C: the predictor's flag, when a monitor flies
     "monitor.upset_flag",
 )

@@ -208,7 +208,7 @@ def test_kept_data_is_compact_and_step_b_reads_it(tmp_path: Path, fmu_dir: Path,
         assert cols["tether_winch.force_kite"].max() == pytest.approx(r["g"], rel=1e-8)
         assert cols["tether_winch.force_ground"].max() > 0  # the ground tension beside it
     sizes = [(out / r["csv"]).stat().st_size for r in records]
-    assert max(sizes) < 10_000  # 6 s of 15 signals at 10 Hz
+    assert max(sizes) < 10_000  # 6 s of 17 signals at 10 Hz
     with gzip.open(out / records[0]["csv"], "rt") as f:
         assert f.readline().startswith("time,wind.wind_O_x,")
     files = result_csvs([out])

@@ -1,0 +1,144 @@
+"""kiteguard mechanism: a hand-made run gives its known row; a real tiny study gives one row
+per upset run, each peak its run's g."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kiteguard.analysis import rundata
+from kiteguard.analysis.cli import main
+from kiteguard.analysis.mechanism import (
+    ACCEL,
+    AIRSPEED,
+    ALPHA,
+    COUNT,
+    FORCE,
+    MODE,
+    REEL,
+    limit_states,
+    limit_switches,
+    run_mechanism,
+)
+from kiteguard.fmus.common.vehicle import REEL_ACCEL_LIMIT
+
+
+def test_the_mechanism_signals_are_kept() -> None:
+    assert {FORCE, ACCEL, REEL, AIRSPEED, ALPHA, MODE, COUNT} <= set(rundata.KEPT_SIGNALS)
+
+
+def test_limit_switches_count_upper_lower_changes_across_gaps() -> None:
+    a = np.array([5, 5, 0, -5, -4.9, 1, 4.95, 0, 0, 5, -5])
+    states = limit_states(a)
+    assert states.tolist() == [1, 1, 0, -1, -1, 0, 1, 0, 0, 1, -1]
+    assert limit_switches(states) == 3
+    assert limit_switches(limit_states(np.full(5, REEL_ACCEL_LIMIT))) == 0
+
+
+def _hand_made() -> dict[str, np.ndarray]:
+    """10 s at 10 Hz: a cycle rise at 1 s, traction from 3 s, F_t ramps 1500 -> 2100 N
+    (rows 60-80) and down; a known bang-bang in the 2 s before the upset (row 77, 7.7 s)."""
+    i = np.arange(101)
+    force = np.where(i < 60, 1500.0, np.where(i <= 80, 1500.0 + 30 * (i - 60),
+                                             2100.0 - 50 * (i - 80)))
+    accel = np.zeros(101)
+    accel[40:57] = np.where(np.arange(17) % 2, -5.0, 5.0)  # before the window: not counted
+    accel[56] = -5.0  # the window's first row (57) is +5: a switch only if 56 were in it
+    accel[57:62], accel[64:68], accel[68:71], accel[71:73] = 5.0, -5.0, 4.95, -2.0
+    accel[73:76] = -4.9
+    return {"time": i / 10, FORCE: force, ACCEL: accel, REEL: 0.1 * i,
+            AIRSPEED: 30 + 0.1 * i, ALPHA: np.radians(0.05 * i),
+            MODE: np.where(i < 30, 4.0, 1.0), COUNT: np.where(i < 10, 0.0, 1.0)}
+
+
+def _fake_study(folder: Path, cols: dict[str, np.ndarray], g: float) -> Path:
+    """A study folder of one upset run whose kept data are ``cols``."""
+    names = [k for k in cols if k != "time"]
+    rundata.write(folder / "csv" / "run.csv.gz", cols["time"], names,
+                  np.column_stack([cols[k] for k in names]))
+    upset = {"signal": FORCE, "above": 2000.0}
+    (folder / "summary.json").write_text(json.dumps(
+        {"threshold": 2000.0, "problem": {"kind": "scenario", "signal": FORCE, "upset": upset}}))
+    (folder / "records.jsonl").write_text(json.dumps(
+        {"id": 7, "status": "ok", "g": g, "level": 0, "csv": "csv/run.csv.gz"}) + "\n")
+    return folder
+
+
+def test_a_hand_made_bang_bang_run_gives_its_known_row(tmp_path: Path) -> None:
+    study = _fake_study(tmp_path / "study", _hand_made(), 2100.0)
+    assert main(["mechanism", str(study)]) == 0
+    result = json.loads((study / "mechanism.json").read_text())
+    (row,) = result["rows"]
+    expected = {"id": 7, "g": 2100.0, "t_upset_s": 7.7, "t_in_cycle_s": 6.7,
+                "t_in_mode_s": 4.7, "cycle": 1, "flight_mode": 1,
+                "flight_mode_name": "traction", "force_at_upset_N": 2010.0,
+                "force_rise_2s_N": 510.0, "limit_switches": 3, "bang_bang": True,
+                "peak_time_s": 8.0, "peak_force_N": 2100.0, "reel_speed_at_peak_m_s": 8.0,
+                "airspeed_at_peak_m_s": 38.0, "alpha_at_peak_deg": 4.0,
+                "airspeed_at_upset_m_s": 37.7, "alpha_at_upset_deg": 3.85,
+                "accel_at_limit_share": 15 / 21, "data": "csv/run.csv.gz"}
+    for key, value in expected.items():
+        assert row[key] == (pytest.approx(value, abs=1e-6) if isinstance(value, float)
+                            else value), key
+    summary = result["summary"]
+    assert summary["by_flight_mode"] == {"traction": 1} and summary["bang_bang_share"] == 1.0
+    assert result["lead_times"]["available"] is False  # no evaluation beside it
+    assert result["airspeed_alpha"]["separation"] is None  # no nominal run
+    text = (study / "mechanism.md").read_text()
+    assert "| 7 | 2100 | 7.7 | 6.7 | traction | 4.7 | 510 | 71 % | 3 | 2100 |" in text
+
+
+def test_a_run_without_kept_data_has_a_row_saying_so(tmp_path: Path) -> None:
+    study = _fake_study(tmp_path / "study", _hand_made(), 2100.0)
+    (study / "csv" / "run.csv.gz").unlink()
+    result = run_mechanism(study)
+    assert result["rows"] == [{"id": 7, "g": 2100.0, "level": 0, "data": "not kept"}]
+    assert result["summary"]["n_without_data"] == 1
+
+
+def test_lead_times_come_from_the_evaluation_journals(tmp_path: Path) -> None:
+    study = _fake_study(tmp_path / "test_ss", _hand_made(), 2100.0)
+    evaluation = tmp_path / "evaluate"
+    (evaluation / "threshold_8_" / "fn").mkdir(parents=True)
+    (evaluation / "detection.json").write_text(json.dumps({
+        "test_study": str(study.resolve()),
+        "predictors": [{"predictor": "none"}, {"predictor": "threshold+8%"},
+                       {"predictor": "threshold+16%"}]}))
+    (evaluation / "threshold_8_" / "fn" / "records.jsonl").write_text(json.dumps(
+        {"id": 7, "status": "ok", "g": 1800.0, "run": {"first_alarm_time_s": 6.5}}) + "\n")
+    lead = run_mechanism(study)["lead_times"]  # found beside the study
+    (p,) = lead["predictors"]
+    assert p["predictor"] == "threshold+8%" and p["ruptures"][0]["lead_time_s"] == \
+        pytest.approx(1.2) and p["n_in_time"] == 1
+    assert lead["missing"] == ["threshold+16%"] and "not in the folder" in lead["reason"]
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real subset simulation of the paper profile rated at 1.7 kN (most runs fail)."""
+    out = tmp_path_factory.mktemp("mechanism") / "ss"
+    assert main(["ss", "paper", "--set", "upset.above=1700", "--out", str(out),
+                 "--n-per-level", "10", "--max-levels", "1", "--seed", "3",
+                 "--keep-csv", "failures", "--workers", "2"]) == 0
+    return out
+
+
+def test_a_real_tiny_study_gives_one_row_per_upset_run(tiny_study: Path) -> None:
+    assert main(["mechanism", str(tiny_study)]) == 0
+    result = json.loads((tiny_study / "mechanism.json").read_text())
+    summary = json.loads((tiny_study / "summary.json").read_text())
+    rows, s = result["rows"], result["summary"]
+    assert len(rows) == summary["n_failure_evaluations"] == s["n_measured"] > 0
+    for row in rows:
+        assert row["peak_force_N"] == pytest.approx(row["g"], rel=1e-8)
+        assert row["force_at_upset_N"] >= 1700.0 and row["t_upset_s"] <= row["peak_time_s"]
+        assert 0.0 <= row["accel_at_limit_share"] <= 1.0
+        assert row["bang_bang"] == (row["limit_switches"] >= 2)
+        assert row["t_in_cycle_s"] <= row["t_upset_s"] and row["t_in_mode_s"] >= 0
+    assert sum(s["by_flight_mode"].values()) == len(rows)
+    assert s["median"]["peak_force_N"] == pytest.approx(float(np.median([r["g"] for r in rows])))
+    assert math.isclose(s["bang_bang_share"], sum(r["bang_bang"] for r in rows) / len(rows))
