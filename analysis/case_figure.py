@@ -6,7 +6,10 @@ on the study's scenario, without a predictor and with SPEC in the loop (as
 :mod:`.evaluate` flies it), and draws what the paper's Figs. upset_aircraft_visual to
 winch_speed show: the 3-D path and its x_W-y_W projection with the break point, the
 tether force at the aircraft F_t, the angle of attack, the roll Phi_tau and pitch
-Theta_tau relative to the tangential plane, and the reel speed.
+Theta_tau relative to the tangential plane, and the reel speed. Beside the figure it keeps
+both flights' signals (:data:`TRACES`, :func:`write_traces`), from which ``kiteguard
+report`` draws the winch acceleration, the reel speed and the wind around the trigger
+(:mod:`.mechanism_report`).
 
 Frames: W is the wind frame (x_W downwind, z_W up); the tangential plane frame tau at
 the aircraft has z_tau towards the ground station, x_tau towards the zenith and y_tau
@@ -29,12 +32,16 @@ import numpy as np  # noqa: E402
 
 from kiteguard.orchestrator.upset import Upset  # noqa: E402
 
+from . import rundata  # noqa: E402
 from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
 from .segmentation import study_upset  # noqa: E402
 
 FORCE = "tether_winch.force_kite"  # F_t, drawn whatever the study's upset
 
 WINDOW = 25.0  # s of flight shown before the break point (and 10 s after)
+TRACES = {"without": "case_without.csv.gz", "with": "case_with.csv.gz"}
+"""The two flights' kept signals (:data:`~kiteguard.analysis.rundata.KEPT_SIGNALS`), beside
+the figure: the report draws the winch acceleration, reel speed and wind from them."""
 
 
 def tangential_attitude(position_o: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -78,6 +85,18 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
         runs[label] = System(sc).run(theta=theta)
     return {"id": key, "predictor": spec.name,
             "upset": study_upset(study) or Upset(), **runs}
+
+
+def write_traces(case: dict[str, Any], folder: Path) -> list[Path]:
+    """Keep both flights' signals in ``folder`` (:data:`TRACES`), so that the report can draw
+    the paper's Figs. w_acc_*, w_v_ro_* and v_w_x_* without flying them again."""
+    paths = []
+    for label, name in TRACES.items():
+        run = case[label]
+        paths.append(folder / name)
+        rundata.write(paths[-1], run.time, *rundata.select(run.columns, run.data, None,
+                                                           also=(case["upset"].signal,)))
+    return paths
 
 
 def _wind_frame(result: Any) -> np.ndarray:
@@ -164,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     case = fly_case(args.test_study, args.predictor, args.id)
     print(draw(case, args.out))
+    for path in write_traces(case, args.out.parent):
+        print(path)
     print(json.dumps({"id": case["id"], "peak_without_N": float(
         case["without"].signal(FORCE).max()), "peak_with_N": float(
         case["with"].signal(FORCE).max())}))

@@ -393,12 +393,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _mechanism(args: argparse.Namespace) -> int:
     from .mechanism import MECHANISM_JSON, MECHANISM_MD, N_NOMINAL, markdown, run_mechanism
 
-    if args.scheduler:
-        raise StudyError("mechanism flies its runs on local workers only (--workers)")
     out = args.out or args.study
     result = run_mechanism(args.study, out, args.evaluation, args.nominal, args.fly,
                            args.nominal_samples or N_NOMINAL, args.seed, args.workers,
-                           str(args.fmu_dir) if args.fmu_dir else None)
+                           args.scheduler, str(args.fmu_dir) if args.fmu_dir else None)
     print(markdown(result), end="")
     print(f"written: {out / MECHANISM_JSON}, {out / MECHANISM_MD}")
     return 0

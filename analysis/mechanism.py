@@ -182,7 +182,7 @@ def upset_records(folder: Path) -> list[dict[str, Any]]:
 
 
 def _fly_missing(study: Path, out: Path, missing: Sequence[int], workers: int | None,
-                 fmu_dir: str | None) -> dict[int, Path]:
+                 scheduler: str | None, fmu_dir: str | None) -> dict[int, Path]:
     """Fly the upset runs ``missing`` again from their theta; their kept CSVs by id."""
     from .evaluate import _fly, test_ruptures
     from .executors import AWEModel
@@ -199,13 +199,13 @@ def _fly_missing(study: Path, out: Path, missing: Sequence[int], workers: int | 
     items = [(key, Sample(u=u), {"test_id": key}) for key, u in ruptures if key in missing]
     records = _fly(folder, {"study": str(study.resolve()), "part": "mechanism",
                             "upset": upset.to_json(), "threshold": threshold}, model, items,
-                   workers, None, True, None)
+                   workers, scheduler, True, None)
     return {k: folder / r["csv"] for k, r in records.items() if r.get("csv")}
 
 
 def study_rows(study: Path, out: Path | None = None, fly: bool = False,
-               workers: int | None = None, fmu_dir: str | None = None,
-               ) -> list[dict[str, Any]]:
+               workers: int | None = None, scheduler: str | None = None,
+               fmu_dir: str | None = None) -> list[dict[str, Any]]:
     """One row per upset run of ``study``: :func:`measure` of its kept data, or (data not
     kept, ``fly`` False) its id and g with ``data`` "not kept"."""
     upset, _ = study_threshold(study)
@@ -214,7 +214,7 @@ def study_rows(study: Path, out: Path | None = None, fly: bool = False,
             if r.get("csv") and (study / r["csv"]).is_file()}
     missing = [int(r["id"]) for r in records if int(r["id"]) not in kept]
     if fly and missing:
-        kept.update(_fly_missing(study, out or study, missing, workers, fmu_dir))
+        kept.update(_fly_missing(study, out or study, missing, workers, scheduler, fmu_dir))
     rows = []
     for r in records:
         key = int(r["id"])
@@ -387,7 +387,7 @@ def run_mechanism(study: str | Path, out: str | Path | None = None,
                   evaluation: str | Path | None = None,
                   nominal: Sequence[str | Path] | None = None, fly: bool = False,
                   n_nominal: int = N_NOMINAL, seed: int = 0, workers: int | None = None,
-                  fmu_dir: str | None = None) -> dict[str, Any]:
+                  scheduler: str | None = None, fmu_dir: str | None = None) -> dict[str, Any]:
     """Measure ``study``'s upset runs; write ``OUT/mechanism.json`` and ``mechanism.md``.
 
     ``evaluation`` (default: ``evaluate/`` beside the study if it names it) gives the lead
@@ -397,7 +397,7 @@ def run_mechanism(study: str | Path, out: str | Path | None = None,
     target = Path(out) if out is not None else study
     target.mkdir(parents=True, exist_ok=True)
     upset, threshold = study_threshold(study)
-    rows = study_rows(study, target, fly, workers, fmu_dir)
+    rows = study_rows(study, target, fly, workers, scheduler, fmu_dir)
     evaluation = Path(evaluation) if evaluation is not None else find_evaluation(study)
     nominal_studies = [Path(s) for s in nominal] if nominal else [study]
     points = nominal_points(nominal_studies, n_nominal, seed)

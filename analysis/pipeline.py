@@ -13,6 +13,8 @@ power                Monte Carlo power campaign, each omega power/w<omega> (camp
 train_ss, test_ss    training and independent test studies  train_ss, test_ss (summary.json)
 train                the predictor (``kiteguard train``)    model (train.json)
 evaluate             predictors in the loop (step C)        evaluate (detection.json)
+mechanism            the test ruptures' mechanism, lead     mechanism (mechanism.json)
+                     times (``kiteguard mechanism``)
 ranking              loss with the paper's and our inputs   ranking, ranking_measured
 case                 the case figure of an avoided rupture  case (case.json)
 ===================  =====================================  ==========================
@@ -236,6 +238,8 @@ class Pipeline:
             out.append(Stage("training", "train", "model", "train.json", self._train))
         out += [
             Stage("evaluation", "evaluate", "evaluate", "detection.json", self._evaluate),
+            Stage("rupture mechanism", "mechanism", "mechanism", "mechanism.json",
+                  self._mechanism),
             Stage("ranking", "ranking", "ranking", "ranking.json",
                   lambda d: self._ranking(d, measured=False)),
             Stage("ranking, measured inputs", "ranking", "ranking_measured", "ranking.json",
@@ -295,6 +299,15 @@ class Pipeline:
                  first_seed=fa["first_seed"], resume=True, fmu_dir=self.fmu_dir,
                  progress=self.progress, **self.where)
 
+    def _mechanism(self, folder: Path) -> None:
+        """The mechanism of the test ruptures (the ones the evaluation replays, so the lead
+        times join by id), flown again from their theta since the test study keeps no data;
+        the nominal traction samples from the training study, which keeps every run."""
+        from .mechanism import run_mechanism
+
+        run_mechanism(self.out / "test_ss", folder, self.out / "evaluate",
+                      [self.out / "train_ss"], fly=True, fmu_dir=self.fmu_dir, **self.where)
+
     def _ranking(self, folder: Path, measured: bool) -> None:
         from .loss import LossParameters
         from .ranking import load_table, write
@@ -306,7 +319,7 @@ class Pipeline:
         write(rows, folder, params, loss["max_days"], measured)
 
     def _case(self, folder: Path) -> None:
-        from .case_figure import FORCE, draw, fly_case
+        from .case_figure import FORCE, draw, fly_case, write_traces
         from .evaluate import parse_predictor
 
         spec = self.spec(self.s["case"]["predictor"])
@@ -320,6 +333,7 @@ class Pipeline:
             return
         case = fly_case(self.out / "test_ss", spec, avoided)
         draw(case, folder / "case.png")
+        write_traces(case, folder)
         force = {k: float(case[k].signal(FORCE).max()) for k in ("with", "without")}
         write_json(folder / "case.json", {
             "test_id": case["id"], "predictor": predictor.name,

@@ -9,9 +9,11 @@ network) of every stage of the paper's steps A -> B -> C that the study director
   the CCDFs, the training and test studies (``train_ss/``, ``test_ss/``);
 - step B: the ordered feature list, the selection's convergence and the confusion
   matrix (``model/``);
-- step C: the detection table (``evaluate/``), the loss inputs, the rankings with the
-  paper's and with our inputs (``ranking/``, ``ranking_measured/``) and the case figure
-  (``case/``).
+- step C: the detection table (``evaluate/``), the rupture mechanism of the test
+  ruptures and airspeed over alpha (``mechanism/``, :mod:`.mechanism_report`), the loss
+  inputs, the rankings with the paper's and with our inputs (``ranking/``,
+  ``ranking_measured/``), the case figure and the case's winch acceleration, reel speed
+  and wind around the trigger (``case/``).
 
 Beside ours, the paper's numbers (:mod:`.paper_reference`, :data:`.tradeoff.PAPER`),
 each difference explained in one sentence computed from the data. A stage whose folder
@@ -34,6 +36,8 @@ from typing import Any
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from kiteguard.orchestrator.upset import Upset
 
 from . import paper_reference as paper
 from .ranking import check_rows, confidence_interval, load_table
@@ -737,6 +741,8 @@ def _upset_line(upset: dict[str, Any] | None) -> str:
 
 def render(directory: str | Path) -> str:
     """The report page of the study in ``directory`` as an HTML string."""
+    from .mechanism_report import case_traces_section, mechanism_section
+
     d = Path(directory)
     pipeline = _json(d / PIPELINE_JSON)
     if pipeline is None:
@@ -762,13 +768,16 @@ def render(directory: str | Path) -> str:
                       any(p.split(":")[0] == "svm"
                           for p in settings.get("predictors", ["svm"]))),
         detection_section(loaded, q99, features),
+        mechanism_section(d),
         loss_inputs_section(loaded, ref),
         ranking_section(d),
         case_section(d, loaded[0] if loaded else None),
+        case_traces_section(d, Upset.from_json(settings.get("upset") or Upset().to_json())),
     ]
     nav = "".join(f"<a href='#{a}'>{t}</a>" for a, t in (
         ("settings", "Settings"), ("sweep", "p_f vs omega_0r"), ("studies", "Studies"),
-        ("model", "Predictor"), ("detection", "Detection"), ("ranking", "Loss"),
+        ("model", "Predictor"), ("detection", "Detection"), ("mechanism", "Mechanism"),
+        ("ranking", "Loss"),
         ("case", "Case")))
     now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     title = f"kiteguard study report: {d.resolve().name}"

@@ -82,8 +82,8 @@ def test_the_tiny_study_runs_every_stage(tiny: tuple[Path, Path]) -> None:
     _, out = tiny
     stages = json.loads((out / "stages.json").read_text())["stages"]
     assert [s["kind"] for s in stages] == ["sweep", "sweep", "power", "power", "train_ss",
-                                           "test_ss", "train", "evaluate", "ranking",
-                                           "ranking", "case"]
+                                           "test_ss", "train", "evaluate", "mechanism",
+                                           "ranking", "ranking", "case"]
     assert all(s["status"] == "done" and s["wall_time_s"] > 0 for s in stages)
     settings = json.loads((out / "pipeline.json").read_text())
     assert settings["pipeline"]["upset"] == {"kind": "rupture",
@@ -111,6 +111,18 @@ def test_the_tiny_study_runs_every_stage(tiny: tuple[Path, Path]) -> None:
     assert found["case"]["avoided"] is True and (out / "case" / "case.png").stat().st_size
     assert found["case"]["peak_with_N"] < 1700.0 < found["case"]["peak_without_N"]
     assert (out / "ranking_measured" / "loss_over_downtime.png").is_file()
+    # the mechanism of every test rupture, flown again (the test study keeps no data), with
+    # each predictor's lead time and the training study's nominal samples
+    mechanism = json.loads((out / "mechanism" / "mechanism.json").read_text())
+    test = json.loads((out / "test_ss" / "summary.json").read_text())
+    assert len(mechanism["rows"]) == test["n_failure_evaluations"]
+    assert all(r["peak_force_N"] == pytest.approx(r["g"], rel=1e-8) for r in mechanism["rows"])
+    leads = {p["predictor"]: p for p in mechanism["lead_times"]["predictors"]}
+    assert set(leads) == {"threshold+2%", "svm-model"}
+    assert leads["threshold+2%"]["n"] == len(mechanism["rows"])
+    assert mechanism["airspeed_alpha"]["separation"] is not None
+    assert all((out / "case" / name).is_file() for name in ("case_with.csv.gz",
+                                                            "case_without.csv.gz"))
 
 
 def test_the_avoidance_ends_with_each_predictor_in_the_loop(tiny: tuple[Path, Path]) -> None:
@@ -144,7 +156,7 @@ def test_the_tiny_study_report_renders_in_chromium(tiny: tuple[Path, Path]) -> N
     assert len(page.values["images"]) == text.count("<img ") >= 6
     assert all(page.values["images"])
     assert page.values["sections"] == ["settings", "sweep", "studies", "model", "detection",
-                                       "ranking", "case"]
+                                       "mechanism", "ranking", "case"]
 
 
 def test_a_killed_study_continues_to_the_same_result(tiny: tuple[Path, Path],
@@ -171,7 +183,7 @@ def test_a_killed_study_continues_to_the_same_result(tiny: tuple[Path, Path],
     assert not (out / "evaluate" / "detection.json").exists()
     again = subprocess.run(_study(file, out), capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
-    assert "[7/11]" not in again.stderr and "[8/11]" in again.stderr  # only what is left
+    assert "[7/12]" not in again.stderr and "[8/12]" in again.stderr  # only what is left
     assert _results(out) == _results(finished)
     evaluation = [s for s in json.loads((out / "stages.json").read_text())["stages"]
                   if s["kind"] == "evaluate"]

@@ -16,7 +16,9 @@ import pytest
 from study_fixture import CASE_FOLDERS, OMEGAS, make_study, needs_studies
 
 from kiteguard.analysis import paper_reference as paper
+from kiteguard.analysis.case_figure import fly_case, write_traces
 from kiteguard.analysis.cli import main
+from kiteguard.analysis.mechanism import run_mechanism
 from kiteguard.analysis.study_report import NOT_RUN, write_report
 
 pytestmark = needs_studies
@@ -61,7 +63,11 @@ def test_every_stage_number_is_in_the_report(study: Path, page: str) -> None:
     for line in (study / "model" / "features.csv").read_text().splitlines()[1:]:
         assert line.split(",")[1] in text
     assert "Test rupture 564 flown with threshold:0.12 : avoided." in text
-    assert NOT_RUN not in text
+    # the committed studies keep no raw data: the mechanism and the case flights' signals
+    # are all that is missing, each saying how to make it
+    assert text.count(NOT_RUN) == 2
+    assert f"the rupture mechanism: {NOT_RUN}" in text and "kiteguard mechanism" in text
+    assert f"the case flights' signals: {NOT_RUN}" in text and "remove case/" in text
 
 
 def stages(study: Path) -> list[dict]:
@@ -132,3 +138,43 @@ def test_a_study_with_only_its_pipeline_file_reads_not_run_yet(tmp_path: Path) -
     text = _text(write_report(study).read_text())
     assert text.count(NOT_RUN) >= len(CASE_FOLDERS) + 2
     assert "<img" not in (study / "report.html").read_text()
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    """The committed study with a mechanism and case flights of a real tiny study (the
+    project profile rated at 1.7 kN: about a third of its runs rupture)."""
+    root = tmp_path_factory.mktemp("flown")
+    ss = root / "ss"
+    assert main(["ss", "project", "--set", "upset.above=1700", "--out", str(ss),
+                 "--n-per-level", "12", "--max-levels", "1", "--seed", "4",
+                 "--keep-csv", "all", "--workers", "2"]) == 0
+    study = make_study(root / "study")
+    pipeline = json.loads((study / "pipeline.json").read_text())
+    pipeline["pipeline"]["upset"]["above"] = 1700.0  # the tiny study's rating
+    (study / "pipeline.json").write_text(json.dumps(pipeline))
+    result = run_mechanism(ss, study / "mechanism")
+    write_traces(fly_case(ss, "threshold:0.02"), study / "case")
+    return write_report(study).parent, result
+
+
+def test_the_mechanism_and_the_case_flights_are_drawn(flown: tuple[Path, dict]) -> None:
+    study, result = flown
+    page = (study / "report.html").read_text()
+    text = _text(page)
+    assert NOT_RUN not in text
+    assert len(IMG.findall(page)) == 8 + 4  # airspeed-alpha, winch acceleration, reel, wind
+    s, sep = result["summary"], result["airspeed_alpha"]["separation"]
+    assert f"{s['n_upset_runs']} upset runs of ss , {s['n_measured']} measured" in text
+    for row in result["rows"]:
+        assert f" {row['id']} {row['g']:.0f} {row['t_upset_s']:.4g} " in text
+    # the classifier's line, accuracy and MCC beside the figure
+    assert f"{sep['w_airspeed_per_m_s']:.4g} v_a + {sep['w_alpha_per_deg']:.4g} alpha_deg" in text
+    assert f"training accuracy {sep['accuracy']:.3f}" in text and f"MCC {sep['mcc']:.3f}" in text
+    for quantity in ("flight mode at the upset", "bang-bang precursor", "airspeed at the upset",
+                     "winch acceleration before the rupture", "wind speed around the trigger",
+                     "winch acceleration in the 1.2 s after the trigger"):
+        assert quantity in text
+    assert "Lead times: not available: no evaluation of this study" in text
+    reasons = WHY.findall(page)
+    assert all(len(r) > 40 and r.endswith(".") for r in reasons)
