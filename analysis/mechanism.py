@@ -273,11 +273,10 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 def find_evaluation(study: Path) -> Path | None:
     """The evaluation of ``study`` beside it (a pipeline's ``evaluate/``), if its
     detection.json names this study."""
-    for folder in (study.parent / "evaluate",):
-        table = folder / "detection.json"
-        if table.is_file() and Path(json.loads(table.read_text()).get("test_study", "")
-                                    ).resolve() == study.resolve():
-            return folder
+    table = study.parent / "evaluate" / "detection.json"
+    if table.is_file() and Path(json.loads(table.read_text()).get("test_study", "")
+                                ).resolve() == study.resolve():
+        return table.parent
     return None
 
 
