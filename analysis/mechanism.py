@@ -310,6 +310,7 @@ def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None) -> dict[
         leads = [e["lead_time_s"] for e in per if e["lead_time_s"] is not None]
         out["predictors"].append({
             "predictor": p["predictor"], "ruptures": per, "n": len(per),
+            "n_missed": p.get("n_missed"),
             "n_no_alarm": sum(e["first_alarm_s"] is None for e in per),
             "n_in_time": sum(v >= REACTION_SHIFT for v in leads),
             "median_lead_time_s": _median(leads)})

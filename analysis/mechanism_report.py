@@ -126,6 +126,7 @@ def _mechanism_beside(result: dict[str, Any]) -> list[tuple[str, str, str, str]]
                      f"an upset is likely above {PAPER_AIRSPEED:g} m/s whatever alpha",
                      f"{_pct(above, 0)} of our upsets happen above {PAPER_AIRSPEED:g} m/s, at "
                      f"a median alpha of {_g(med['alpha_at_upset_deg'])} deg."))
+    rows += _lead_beside(result["lead_times"])
     sep = result["airspeed_alpha"].get("separation")
     if sep is not None:
         rows.append(("linear separation in (alpha, airspeed)", f"MCC {sep['mcc']:.2f}, "
@@ -134,6 +135,24 @@ def _mechanism_beside(result: dict[str, Any]) -> list[tuple[str, str, str, str]]
                      f"nominal samples with a training MCC of {sep['mcc']:.2f}; the paper "
                      "shows its line without a score, so only ours is a number."))
     return rows
+
+
+def _lead_beside(lead: dict[str, Any]) -> list[tuple[str, str, str, str]]:
+    """The predictor that warns most ruptures in time: are its misses late warnings?"""
+    timed = [p for p in lead.get("predictors") or () if p.get("n_missed") is not None]
+    if not timed:
+        return []
+    p = max(timed, key=lambda p: (p["n_in_time"], -p["n_missed"]))
+    late = p["n"] - p["n_in_time"]
+    why = (f"{p['predictor']} warns {p['n_in_time']} of our {p['n']} ruptures at least 0.2 s "
+           f"ahead (median lead {_g(p['median_lead_time_s'])} s) and misses {p['n_missed']}")
+    why += (f": {p['n_missed'] - late} of the ruptures it warned in time are still not "
+            "prevented, so the avoidance does not unload the tether fast enough."
+            if p["n_missed"] > late else
+            ", no more than it warned late, so its misses are late warnings.")
+    return [("lead time before the upset", f"{p['predictor']}: median "
+             f"{_g(p['median_lead_time_s'])} s, {p['n_in_time']} of {p['n']} ≥ 0.2 s ahead",
+             "Delta T_r = 0.2 s is enough: F_set + 8 % prevents every rupture", why)]
 
 
 def mechanism_section(d: Path) -> str:

@@ -142,3 +142,17 @@ def test_a_real_tiny_study_gives_one_row_per_upset_run(tiny_study: Path) -> None
     assert sum(s["by_flight_mode"].values()) == len(rows)
     assert s["median"]["peak_force_N"] == pytest.approx(float(np.median([r["g"] for r in rows])))
     assert math.isclose(s["bang_bang_share"], sum(r["bang_bang"] for r in rows) / len(rows))
+
+
+def test_fly_measures_the_runs_whose_data_were_not_kept(tiny_study: Path, tmp_path: Path) -> None:
+    """--fly on a copy without csv/: the same rows as from the kept data (bit for bit runs)."""
+    import shutil
+
+    kept = run_mechanism(tiny_study, tmp_path / "kept")["rows"]
+    bare = tmp_path / "bare"
+    shutil.copytree(tiny_study, bare, ignore=shutil.ignore_patterns("csv", "mechanism*"))
+    assert main(["mechanism", str(bare), "--fly", "--workers", "2"]) == 0
+    flown = json.loads((bare / "mechanism.json").read_text())["rows"]
+    assert all(r["data"].startswith("mechanism_runs/csv/") for r in flown)
+    assert [{k: v for k, v in r.items() if k != "data"} for r in flown] == \
+        [{k: v for k, v in r.items() if k != "data"} for r in kept]
