@@ -13,7 +13,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from study_fixture import CASE_FOLDERS, OMEGAS, make_study, needs_studies
+from study_fixture import CASE_FOLDERS, OMEGAS, STUDIES, make_study, needs_studies
 
 from kiteguard.analysis import paper_reference as paper
 from kiteguard.analysis.case_figure import fly_case, write_traces
@@ -178,3 +178,27 @@ def test_the_mechanism_and_the_case_flights_are_drawn(flown: tuple[Path, dict]) 
     assert "Lead times: not available: no evaluation of this study" in text
     reasons = WHY.findall(page)
     assert all(len(r) > 40 and r.endswith(".") for r in reasons)
+
+
+def test_the_committed_paper_study_shows_its_mechanism(tmp_path: Path) -> None:
+    """studies/paper holds the mechanism and the case flights: every section is there, the
+    numbers are those of mechanism.json; without them the page says how to make them."""
+    study = Path(shutil.copytree(STUDIES / "paper", tmp_path / "paper"))
+    page = write_report(study).read_text()
+    text = _text(page)
+    assert NOT_RUN not in text
+    result = json.loads((study / "mechanism" / "mechanism.json").read_text())
+    s = result["summary"]
+    assert f"{s['n_bang_bang']} of {s['n_measured']} ({100 * s['bang_bang_share']:.0f} %)" in text
+    for p in result["lead_times"]["predictors"]:
+        assert f"{p['predictor']} {p['n']} {p['n_no_alarm']} {p['n_in_time']} " in text
+    assert "lead time before the upset" in text and "winch acceleration before the rupture" \
+        in text
+    for alt in ("airspeed over alpha", "winch acceleration", "reel speed",
+                "wind speed around the trigger"):
+        assert f"alt='{alt}'" in page
+    shutil.rmtree(study / "mechanism")
+    (study / "case" / "case_with.csv.gz").unlink()
+    text = _text(write_report(study).read_text())
+    assert f"the rupture mechanism: {NOT_RUN}" in text
+    assert f"the case flights' signals: {NOT_RUN}" in text
