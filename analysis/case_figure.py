@@ -7,8 +7,9 @@ on the study's scenario, without a predictor and with SPEC in the loop (as
 winch_speed show: the 3-D path and its x_W-y_W projection with the break point, the
 tether force at the aircraft F_t, the angle of attack, the roll Phi_tau and pitch
 Theta_tau relative to the tangential plane, and the reel speed. Beside the figure it keeps
-both flights' signals (:data:`TRACES`, :func:`write_traces`), from which ``kiteguard
-report`` draws the winch acceleration, the reel speed and the wind around the trigger
+both flights' signals around the trigger (:data:`TRACES`, :func:`write_traces`: a small
+JSON, so that a committed study carries them), from which ``kiteguard report`` draws the
+winch acceleration, the reel speed and the wind around the trigger
 (:mod:`.mechanism_report`).
 
 Frames: W is the wind frame (x_W downwind, z_W up); the tangential plane frame tau at
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -32,16 +34,22 @@ import numpy as np  # noqa: E402
 
 from kiteguard.orchestrator.upset import Upset  # noqa: E402
 
-from . import rundata  # noqa: E402
 from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
 from .segmentation import study_upset  # noqa: E402
 
 FORCE = "tether_winch.force_kite"  # F_t, drawn whatever the study's upset
 
 WINDOW = 25.0  # s of flight shown before the break point (and 10 s after)
-TRACES = {"without": "case_without.csv.gz", "with": "case_with.csv.gz"}
-"""The two flights' kept signals (:data:`~kiteguard.analysis.rundata.KEPT_SIGNALS`), beside
-the figure: the report draws the winch acceleration, reel speed and wind from them."""
+TRACES = "case_traces.json"
+"""The two flights' signals around the trigger, beside the figure: the report draws the
+winch acceleration, reel speed and wind from them (:func:`read_traces`)."""
+FLAG = "monitor.upset_flag"
+TRACE_SIGNALS = (FORCE, "tether_winch.winch_acceleration", "tether_winch.reel_speed",
+                 "aircraft.airspeed", "aircraft.alpha", "controller.flight_mode",
+                 "controller.cycle_count", "wind.wind_O_x", "wind.wind_O_y", "wind.wind_O_z",
+                 "wind.wind_direction", FLAG)
+TRACE_BEFORE, TRACE_AFTER = 15.0, 10.0  # s kept before the trigger and after the upset
+TRACE_DIGITS = 6  # significant digits kept
 
 
 def tangential_attitude(position_o: np.ndarray, quat: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -87,16 +95,49 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
             "upset": study_upset(study) or Upset(), **runs}
 
 
+def trace_span(case: dict[str, Any]) -> tuple[float, float]:
+    """Times kept of both flights: from ``TRACE_BEFORE`` before the trigger (the first alarm
+    of the flight with avoidance, else the upset of the one without) to ``TRACE_AFTER``
+    after the upset (or the trigger); the whole flights if neither happens."""
+    upset, without, with_ = case["upset"], case["without"], case["with"]
+    first = upset.first_index(without.time, without.signal(upset.signal))
+    t_upset = None if first is None else float(without.time[first])
+    raised = np.flatnonzero(with_.signal(FLAG) > 0.5) if FLAG in with_.columns else []
+    t_alarm = float(with_.time[raised[0]]) if len(raised) else None
+    t_ref = t_alarm if t_alarm is not None else t_upset
+    if t_ref is None:
+        return -np.inf, np.inf
+    return t_ref - TRACE_BEFORE, max(t_ref, t_upset if t_upset is not None else t_ref) \
+        + TRACE_AFTER
+
+
 def write_traces(case: dict[str, Any], folder: Path) -> list[Path]:
-    """Keep both flights' signals in ``folder`` (:data:`TRACES`), so that the report can draw
-    the paper's Figs. w_acc_*, w_v_ro_* and v_w_x_* without flying them again."""
-    paths = []
-    for label, name in TRACES.items():
+    """Keep both flights' signals around the trigger in ``folder`` (:data:`TRACES`), so that
+    the report can draw the paper's Figs. w_acc_*, w_v_ro_* and v_w_x_* without flying
+    them again; a few tens of kB, the figures' data rather than the runs'."""
+    lo, hi = trace_span(case)
+    wanted = tuple(dict.fromkeys((*TRACE_SIGNALS, case["upset"].signal)))
+    flights = {}
+    for label in ("without", "with"):
         run = case[label]
-        paths.append(folder / name)
-        rundata.write(paths[-1], run.time, *rundata.select(run.columns, run.data, None,
-                                                           also=(case["upset"].signal,)))
-    return paths
+        kept = (run.time >= lo) & (run.time <= hi)
+        names = [n for n in wanted if n in run.columns]
+        flights[label] = {name: [float(f"{x:.{TRACE_DIGITS}g}") for x in values[kept]]
+                          for name, values in (("time", run.time),
+                                               *((n, run.signal(n)) for n in names))}
+    path, tmp = folder / TRACES, folder / (TRACES + ".tmp")
+    span = [lo, hi] if np.isfinite(lo) else None  # None: the whole flights
+    tmp.write_text(json.dumps({"id": case["id"], "span_s": span, "flights": flights},
+                              separators=(",", ":")) + "\n")
+    os.replace(tmp, path)  # atomically: a kill leaves no half file
+    return [path]
+
+
+def read_traces(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """The two flights of :func:`write_traces`: ``{"without"|"with": {signal: array}}``."""
+    flights = json.loads(path.read_text())["flights"]
+    return {label: {name: np.asarray(v, dtype=float) for name, v in signals.items()}
+            for label, signals in flights.items()}
 
 
 def _wind_frame(result: Any) -> np.ndarray:

@@ -7,8 +7,8 @@ Two parts of ``report.html`` (:mod:`.study_report`), from finished stage folders
   bang-bang precursor, each predictor's lead time, and airspeed over alpha at the upsets
   and at random nominal traction samples with the separating line (paper Figs.
   va_over_alpha_upset / _noupset);
-- :func:`case_traces_section` reads the case stage's two flights (``case/case_with.csv.gz``,
-  ``case/case_without.csv.gz``, :data:`.case_figure.TRACES`): the winch acceleration
+- :func:`case_traces_section` reads the case stage's two flights around the trigger
+  (``case/case_traces.json``, :data:`.case_figure.TRACES`): the winch acceleration
   (Figs. w_acc_without_pred / w_acc_with_pred), the reel speed (w_v_ro_*) and the wind
   speed along the mean wind direction around the trigger (v_w_x_rupture_zoom*).
 
@@ -31,7 +31,7 @@ from kiteguard.fmus.common.vehicle import REEL_ACCEL_LIMIT
 from kiteguard.fmus.monitor.svm import wind_w
 from kiteguard.orchestrator.upset import Upset
 
-from .case_figure import TRACES
+from .case_figure import FLAG, TRACES, read_traces
 from .mechanism import (
     ACCEL,
     AT_LIMIT,
@@ -42,10 +42,8 @@ from .mechanism import (
     limit_states,
     measure,
 )
-from .segmentation import read_csv
 from .study_report import _beside, _g, _img, _json, _missing, _pct, _png, _table
 
-FLAG = "monitor.upset_flag"
 ROWS_SHOWN = 40  # upset runs listed in the page (all of them are in mechanism.md)
 ZOOM = 5.0  # s either side of the trigger in the wind figure (the paper's zoom)
 BEFORE, AFTER = 10.0, 4.0  # s shown before and after the trigger in the winch figures
@@ -300,14 +298,14 @@ def case_traces_section(d: Path, upset: Upset) -> str:
     """Figs. w_acc_*, w_v_ro_*, v_w_x_rupture_zoom* from the case stage's two flights."""
     parts = ["<h3>Winch and wind, without and with the avoidance (Figs. w_acc_*, w_v_ro_*, "
              "v_w_x_rupture_zoom*)</h3>"]
-    paths = {k: d / "case" / name for k, name in TRACES.items()}
-    if not all(p.is_file() for p in paths.values()):
+    path = d / "case" / TRACES
+    if not path.is_file():
         return "\n".join(parts + [
-            _missing("the case flights' signals", f"case/{TRACES['with']}"),
+            _missing("the case flights' signals", f"case/{TRACES}"),
             _how("The case stage keeps them since the mechanism work; remove case/ and run the "
                  "same kiteguard study command to fly the case again (it needs the "
                  "evaluation's journals, evaluate/*/fn/records.jsonl).")])
-    flights = {k: read_csv(p) for k, p in paths.items()}
+    flights = read_traces(path)
     t_upset, t_alarm = _trigger(flights, upset)
     t_ref = t_alarm if t_alarm is not None else t_upset
     if t_ref is None:

@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 
+from kiteguard.analysis.case_figure import TRACES, read_traces
 from kiteguard.analysis.cli import main
 from kiteguard.analysis.pipeline import UPSET_KINDS, load_pipeline, resolve_upset
 from kiteguard.orchestrator.errors import ScenarioError
@@ -122,8 +123,10 @@ def test_the_tiny_study_runs_every_stage(tiny: tuple[Path, Path]) -> None:
     assert set(leads) == {"threshold+2%", "svm-model"}
     assert leads["threshold+2%"]["n"] == len(mechanism["rows"])
     assert mechanism["airspeed_alpha"]["separation"] is not None
-    assert all((out / "case" / name).is_file() for name in ("case_with.csv.gz",
-                                                            "case_without.csv.gz"))
+    traces = read_traces(out / "case" / TRACES)  # both flights, around the trigger
+    assert set(traces) == {"with", "without"}
+    assert all(len(f["time"]) and "tether_winch.winch_acceleration" in f
+               for f in traces.values())
 
 
 @pytest.mark.slow

@@ -198,7 +198,7 @@ def test_the_committed_paper_study_shows_its_mechanism(tmp_path: Path) -> None:
                 "wind speed around the trigger"):
         assert f"alt='{alt}'" in page
     shutil.rmtree(study / "mechanism")
-    (study / "case" / "case_with.csv.gz").unlink()
+    (study / "case" / "case_traces.json").unlink()
     text = _text(write_report(study).read_text())
     assert f"the rupture mechanism: {NOT_RUN}" in text
     assert f"the case flights' signals: {NOT_RUN}" in text
