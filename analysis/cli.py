@@ -228,8 +228,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="nominal runs sampled, one random traction sample each (default 500)")
     p.add_argument("--seed", type=int, default=0, help="seed of the nominal sampling (default 0)")
     p.add_argument("--fly", action="store_true",
-                   help="fly the upset runs whose data were not kept again from their theta "
-                        "(bit for bit the study's runs) and keep them in OUT/mechanism_runs")
+                   help="fly the upset runs whose data were not kept, or were kept without "
+                        "a signal the mechanism reads, again from their theta (bit for bit "
+                        "the study's runs) and keep them in OUT/mechanism_runs")
     _where_args_only(p, "all cores")
     _fmu_dir_arg(p)
 

@@ -36,6 +36,7 @@ study's run) and keeps their data under ``OUT/mechanism_runs``.
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -207,11 +208,14 @@ def study_rows(study: Path, out: Path | None = None, fly: bool = False,
                workers: int | None = None, scheduler: str | None = None,
                fmu_dir: str | None = None) -> list[dict[str, Any]]:
     """One row per upset run of ``study``: :func:`measure` of its kept data, or (data not
-    kept, ``fly`` False) its id and g with ``data`` "not kept"."""
+    kept, ``fly`` False) its id and g with ``data`` "not kept". With ``fly``, runs whose kept
+    data lack one of :data:`SIGNALS` (kept before it was a kept signal) are flown again too."""
     upset, _ = study_threshold(study)
     records = upset_records(study)
     kept = {int(r["id"]): study / r["csv"] for r in records
             if r.get("csv") and (study / r["csv"]).is_file()}
+    if fly:
+        kept = {k: path for k, path in kept.items() if set(SIGNALS) <= set(csv_header(path))}
     missing = [int(r["id"]) for r in records if int(r["id"]) not in kept]
     if fly and missing:
         kept.update(_fly_missing(study, out or study, missing, workers, scheduler, fmu_dir))
@@ -230,6 +234,12 @@ def study_rows(study: Path, out: Path | None = None, fly: bool = False,
             row.update(measured)
         rows.append(row)
     return rows
+
+
+def csv_header(path: Path) -> list[str]:
+    """The column names of a kept ``.csv.gz`` (its first line)."""
+    with gzip.open(path, "rt") as f:
+        return f.readline().strip().split(",")
 
 
 def _shown(path: Path, *folders: Path) -> str:

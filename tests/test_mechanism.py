@@ -24,6 +24,7 @@ from kiteguard.analysis.mechanism import (
     limit_switches,
     run_mechanism,
 )
+from kiteguard.analysis.segmentation import read_csv
 from kiteguard.fmus.common.vehicle import REEL_ACCEL_LIMIT
 
 
@@ -156,3 +157,25 @@ def test_fly_measures_the_runs_whose_data_were_not_kept(tiny_study: Path, tmp_pa
     assert all(r["data"].startswith("mechanism_runs/csv/") for r in flown)
     assert [{k: v for k, v in r.items() if k != "data"} for r in flown] == \
         [{k: v for k, v in r.items() if k != "data"} for r in kept]
+
+
+def test_fly_also_flies_the_runs_kept_without_a_mechanism_signal(tiny_study: Path,
+                                                                 tmp_path: Path) -> None:
+    """Data kept before winch_acceleration was a kept signal: --fly flies those runs again
+    and measures what the full data give; without --fly the fields stay None."""
+    import shutil
+
+    full = run_mechanism(tiny_study, tmp_path / "full")["rows"]
+    old = tmp_path / "old"
+    shutil.copytree(tiny_study, old, ignore=shutil.ignore_patterns("mechanism*"))
+    for path in (old / "csv").glob("*.csv.gz"):
+        cols = read_csv(path)
+        names = [n for n in cols if n not in ("time", "tether_winch.winch_acceleration")]
+        rundata.write(path, cols["time"], names, np.column_stack([cols[n] for n in names]))
+    unmeasured = run_mechanism(old, tmp_path / "unmeasured")["rows"]
+    assert all(r["limit_switches"] is None for r in unmeasured)
+    assert main(["mechanism", str(old), "--fly", "--workers", "2"]) == 0
+    flown = json.loads((old / "mechanism.json").read_text())["rows"]
+    assert all(r["data"].startswith("mechanism_runs/csv/") for r in flown)
+    assert [{k: v for k, v in r.items() if k != "data"} for r in flown] == \
+        [{k: v for k, v in r.items() if k != "data"} for r in full]
