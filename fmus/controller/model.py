@@ -59,7 +59,7 @@ from numba import njit
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.roles import role_variables
-from ..common.vehicle import DRUM_FRICTION, DRUM_RADIUS, MASS, REEL_SPEED_MIN
+from ..common.vehicle import DRUM_RADIUS, MASS, REEL_SPEED_MIN
 from .flight import allocate, bank_angle, body_rate_command, reference_model
 from .guidance import (
     angle_rates,
@@ -94,7 +94,7 @@ from .numerics import (
     unit,
 )
 from .path import closest_s, elevation_gap, path_w, rotate
-from .winch import torque
+from .winch import holding_torque, torque
 
 LAUNCH, TRACTION, TO_RETRACTION, RETRACTION, TO_TRACTION = 0, 1, 2, 3, 4
 TRIGGER_POINTS = (0.5 * math.pi, 1.5 * math.pi)
@@ -599,7 +599,7 @@ def holding_integral(params: np.ndarray, inputs: np.ndarray, force_set: float) -
     if params[Param.winch_load_feedforward] != 0.0:
         return 0.0
     force = inputs[Input.tether_force_ground]
-    hold = -DRUM_RADIUS * force + DRUM_FRICTION * inputs[Input.reel_speed] / DRUM_RADIUS
+    hold = holding_torque(force, inputs[Input.reel_speed], DRUM_RADIUS)
     return hold - params[Param.kp] * (force - force_set)
 
 

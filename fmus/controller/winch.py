@@ -29,6 +29,12 @@ SPEED_GAIN = 2.0  # 1/s, bandwidth of the reel-speed floor loop
 
 
 @njit(cache=True)
+def holding_torque(force_ground: float, reel_speed: float, drum_radius: float) -> float:
+    """Drum torque (N m) that holds the drum at the measured load: -r F_ground + c_f omega."""
+    return -drum_radius * force_ground + DRUM_FRICTION * reel_speed / drum_radius
+
+
+@njit(cache=True)
 def torque(integral: float, h: float, force_ground: float, force_set: float, reel_speed: float,
            speed_min: float, accel_max: float, kp: float, ki: float, torque_limit: float,
            drum_radius: float, feedforward: bool = True) -> tuple[float, float]:
@@ -54,5 +60,5 @@ def torque(integral: float, h: float, force_ground: float, force_set: float, ree
     if (-bound < unbounded < ceiling and unbounded > floor) or abs(candidate) < abs(integral):
         integral = candidate
     pi = min(max(min(kp * error + integral, ceiling), floor, -bound), bound)
-    tau = -r * force_ground + DRUM_FRICTION * reel_speed / r + pi
+    tau = holding_torque(force_ground, reel_speed, r) + pi
     return min(max(tau, -torque_limit), torque_limit), integral
