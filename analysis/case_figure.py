@@ -95,15 +95,25 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
             "upset": study_upset(study) or Upset(), **runs}
 
 
+def trigger_times(upset: Upset, t_without: np.ndarray, upset_signal: np.ndarray | None,
+                  t_with: np.ndarray, flag: np.ndarray | None
+                  ) -> tuple[float | None, float | None]:
+    """The upset time of the flight without avoidance and the first alarm (flag > 0.5) of
+    the flight with it; None where there is none (or its signal is missing)."""
+    first = None if upset_signal is None else upset.first_index(t_without, upset_signal)
+    raised = np.flatnonzero(flag > 0.5) if flag is not None else np.zeros(0, int)
+    return (None if first is None else float(t_without[first]),
+            float(t_with[raised[0]]) if raised.size else None)
+
+
 def trace_span(case: dict[str, Any]) -> tuple[float, float]:
     """Times kept of both flights: from ``TRACE_BEFORE`` before the trigger (the first alarm
     of the flight with avoidance, else the upset of the one without) to ``TRACE_AFTER``
     after the upset (or the trigger); the whole flights if neither happens."""
-    upset, without, with_ = case["upset"], case["without"], case["with"]
-    first = upset.first_index(without.time, without.signal(upset.signal))
-    t_upset = None if first is None else float(without.time[first])
-    raised = np.flatnonzero(with_.signal(FLAG) > 0.5) if FLAG in with_.columns else []
-    t_alarm = float(with_.time[raised[0]]) if len(raised) else None
+    without, with_ = case["without"], case["with"]
+    t_upset, t_alarm = trigger_times(
+        case["upset"], without.time, without.signal(case["upset"].signal), with_.time,
+        with_.signal(FLAG) if FLAG in with_.columns else None)
     t_ref = t_alarm if t_alarm is not None else t_upset
     if t_ref is None:
         return -np.inf, np.inf
@@ -152,10 +162,9 @@ def draw(case: dict[str, Any], out: Path) -> Path:
     """Write the six-panel case figure to ``out`` (PNG)."""
     without, with_ = case["without"], case["with"]
     upset = case["upset"]
-    first = upset.first_index(without.time, without.signal(upset.signal))
-    t_break = float(without.time[-1 if first is None else first])
-    alarm = with_.signal("monitor.upset_flag")
-    t_alarm = float(with_.time[np.flatnonzero(alarm > 0.5)[0]]) if alarm.any() else None
+    t_upset, t_alarm = trigger_times(upset, without.time, without.signal(upset.signal),
+                                     with_.time, with_.signal(FLAG))
+    t_break = float(without.time[-1]) if t_upset is None else t_upset
     fig = plt.figure(figsize=(12, 10))
     ax3 = fig.add_subplot(3, 2, 1, projection="3d")
     axp = fig.add_subplot(3, 2, 2)

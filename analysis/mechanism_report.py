@@ -31,7 +31,7 @@ from kiteguard.fmus.common.vehicle import REEL_ACCEL_LIMIT
 from kiteguard.fmus.monitor.svm import wind_w
 from kiteguard.orchestrator.upset import Upset
 
-from .case_figure import FLAG, TRACES, read_traces
+from .case_figure import FLAG, TRACES, read_traces, trigger_times
 from .mechanism import (
     ACCEL,
     AT_LIMIT,
@@ -214,13 +214,9 @@ Trace = dict[str, np.ndarray]
 
 def _trigger(flights: dict[str, Trace], upset: Upset) -> tuple[float | None, float | None]:
     """The upset time of the flight without avoidance and the first alarm of the one with."""
-    without = flights["without"]
-    first = upset.first_index(without["time"], without[upset.signal]) \
-        if upset.signal in without else None
-    flag = flights["with"].get(FLAG)
-    raised = np.flatnonzero(flag > 0.5) if flag is not None else np.zeros(0, int)
-    return (None if first is None else float(without["time"][first]),
-            float(flights["with"]["time"][raised[0]]) if raised.size else None)
+    without, with_ = flights["without"], flights["with"]
+    return trigger_times(upset, without["time"], without.get(upset.signal), with_["time"],
+                         with_.get(FLAG))
 
 
 def _pair_figure(flights: dict[str, Trace], value: Callable[[Trace], np.ndarray], label: str,
