@@ -8,7 +8,11 @@
 # PI from the force error to the torque (no load feed-forward, no reel-speed floors), made
 # bumpless: its integral starts at the torque that holds the drum and is kept across mode
 # switches (winch_bumpless; zeroing it dropped the whole load torque at the start and at
-# every switch, the source of the transition ruptures of up to 13 kN). Kept
+# every switch, the source of the transition ruptures of up to 13 kN), and during the
+# avoidance manoeuvre the PI adds the load torque that the set-point drop releases
+# (winch_avoidance_feedforward: the paper's winch "stays in the upper saturation limit"; with
+# the plain PI alone its integral, k_i 0.025, held the traction load and braked the reel-out
+# for tens of seconds; nominal flight is unchanged, bit for bit). Kept
 # from the project's controller: the path rotation with its 1 deg freeze, the set-point
 # shaping, the retraction trigger, and the traction force margin that adapts alpha_set to
 # 5 deg (without it the wing and the winch both hold F_set and the reel-out speed is left
@@ -49,6 +53,6 @@ components:
     parameters: {initial_mode: 4, force_excess_gain: 0.0, airspeed_reserve_gain: 0.0,
                  airspeed_bandwidth: 1.0e+12, accel_bandwidth: 1.0e+12,
                  lift_priority_alpha: 1.5707963267948966, winch_load_feedforward: false,
-                 winch_bumpless: true, kp: 0.3, ki: 0.025}
+                 winch_bumpless: true, kp: 0.3, ki: 0.025, winch_avoidance_feedforward: true}
 logging:
   interval: 0.1

@@ -345,6 +345,26 @@ def test_bumpless_plain_pi_starts_holding_the_drum_and_keeps_its_integral(bumple
     assert c.state[State.integral] == (integral if bumpless else 0.0)
 
 
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_avoidance_feedforward_releases_the_load_torque_of_the_set_point_drop(
+        feedforward: bool) -> None:
+    """winch_avoidance_feedforward: without a flag the torque is the paper's PI's, bit for
+    bit; with the flag the plain PI adds -r (F_set - F_set,phase), the load torque that the
+    drop to 10 N releases, which the paper's PI leaves to its slow integral."""
+    parameters = {"winch_load_feedforward": False, "winch_bumpless": True}
+    c, _, _ = _crosswind_controller(**parameters, winch_avoidance_feedforward=feedforward)
+    paper, _, _ = _crosswind_controller(**parameters)
+    assert c.winch_torque_cmd == paper.winch_torque_cmd
+    for controller in (c, paper):
+        controller.upset_flag = True
+        for _ in range(50):  # 0.5 s: the set point falls towards 10 N
+            controller.step(0.0, 0.01)
+    dropped = c.state[State.phase_force_set] - c.state[State.force_set]
+    assert dropped > 0.5 * c.state[State.phase_force_set] > 100.0
+    offset = DRUM_RADIUS * dropped if feedforward else 0.0
+    assert c.winch_torque_cmd == pytest.approx(paper.winch_torque_cmd + offset, rel=1e-9)
+
+
 def test_winch_reel_speed_floor_stops_reeling_in() -> None:
     # tension far below the set point would reel in; at the floor the drum accelerates out
     tau, _ = torque(0.0, 0.01, 100.0, 1600.0, -6.0, -5.0, math.inf, *GAINS)
@@ -564,9 +584,39 @@ def test_the_paper_profile_flies_one_pumping_cycle(fmu_dir: Path) -> None:
         "initial_mode": TO_TRACTION, "force_excess_gain": 0.0, "airspeed_reserve_gain": 0.0,
         "airspeed_bandwidth": 1e12, "accel_bandwidth": 1e12,
         "lift_priority_alpha": math.pi / 2, "winch_load_feedforward": False,
-        "winch_bumpless": True, "kp": 0.3, "ki": 0.025}
+        "winch_bumpless": True, "kp": 0.3, "ki": 0.025, "winch_avoidance_feedforward": True}
     summary = System(scenario, fmu_dir, execution="in_process").run(seed=1).summary
     assert summary["status"] == "ok" and summary["end_reason"] == "stop_when"
     assert summary["cycles_completed"] == 1 and not summary["crashed"]
     [cycle] = summary["cycles"]
     assert 100.0 < cycle["duration_s"] < 200.0 and 2000.0 < cycle["mean_power_W"] < 6000.0
+
+
+def test_the_paper_profiles_avoidance_feedforward_keeps_the_winch_reeling_out() -> None:
+    """A flag forced for 0.5 s in traction (first instant after 60 s with F_t > 1.05 F_set,
+    seed 1 000 002), flown with the paper's plain PI and with winch_avoidance_feedforward:
+    with it the winch keeps reeling out faster, to near its 20 m/s 3 s after the flag;
+    without it (the integral holding the load torque) the reel-out slows below its speed at
+    the flag, and the tension left 1-4 s after the flag is higher by half (studies/avoidance:
+    the medians over 20 seeds)."""
+    left, speeds = {}, {}
+    for feedforward in (False, True):
+        override = f"components.controller.parameters.winch_avoidance_feedforward={feedforward}"
+        base = System(load_scenario("paper", [override]), execution="in_process"
+                      ).run(seed=1_000_002)
+        force, t = base.signal("tether_winch.force_kite"), base.time
+        mode = base.signal("controller.flight_mode")
+        start = round(float(t[np.flatnonzero((t > 60.0) & (mode == TRACTION)
+                                             & (force > 1680.0))[0]]), 2)
+        flag = ('manipulators=[{"override": "controller.upset_flag", "value": true, '
+                f'"start": {start}, "stop": {start + 0.5}}}]')
+        run = System(load_scenario("paper", [override, flag]), execution="in_process"
+                     ).run(seed=1_000_002)
+        t, force = run.time, run.signal("tether_winch.force_kite")
+        reel = run.signal("tether_winch.reel_speed")
+        speeds[feedforward] = (reel[t >= start][0], reel[t >= start + 3.0][0])
+        left[feedforward] = float(np.median(force[(t > start + 1.0) & (t < start + 4.0)]))
+        assert run.summary["cycles_completed"] == 1
+    assert speeds[False][0] == speeds[True][0]  # the same flight up to the flag
+    assert speeds[False][1] < speeds[False][0] and speeds[True][1] > 18.0
+    assert left[True] < 2.0 / 3.0 * left[False]

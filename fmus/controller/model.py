@@ -123,12 +123,13 @@ class State(IntEnum):
     alpha_ref = 14  # angle-of-attack reference model: value, rate
     alpha_rate = 15
     integral = 16  # winch PI integral
+    phase_force_set = 26  # the phase's shaped set point, as if no avoidance had been flown
     hedge = 17  # 3: angular acceleration the surfaces could not give (B)
     line_start = 20  # 3: glide path of the launch or retraction (O)
     line_end = 23  # 3
 
 
-STATE_SIZE = 26
+STATE_SIZE = 27
 
 
 class PumpingCycleController(Ports):
@@ -275,6 +276,12 @@ class PumpingCycleController(Ports):
                   "switches; false: zero at the start and at every switch (without the load "
                   "feed-forward the integral carries the whole load torque, about r F)",
                   "Boolean"),
+        Parameter("winch_avoidance_feedforward", False, "1", "winch: while the avoidance set "
+                  "point departs from the phase's (the drop to 10 N and the return), the "
+                  "plain PI adds the load torque the drop releases, -r (F_set - F_set,phase), "
+                  "so the drum turns to reel out at once; nominal flight is unchanged; false: "
+                  "the paper's PI, whose integral carries the load torque and releases it at "
+                  "k_i", "Boolean"),
         Parameter("torque_limit", 400.0, "N.m", "drum torque limit",
                   minimum=0.0, maximum=1e5),
         Parameter("initial_mode", LAUNCH, "1", "flight mode at t = 0 (0 launch, 4 transition "
@@ -318,6 +325,7 @@ def reset(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: np
     state[State.last_trigger_length] = math.nan
     state[State.phi_r] = params[Param.phi_0]
     state[State.force_set] = params[Param.force_set_retraction]
+    state[State.phase_force_set] = state[State.force_set]
     state[State.airspeed] = inputs[Input.airspeed]
     outputs[:] = 0.0
     outputs[Output.winch_torque_cmd] = -DRUM_RADIUS * state[State.force_set]
@@ -351,7 +359,8 @@ def advance(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, outputs: 
                            state[State.force_set], inputs[Input.reel_speed],
                            reel_speed_floor(params, inputs, state[State.mode]), accel_max,
                            params[Param.kp], params[Param.ki], params[Param.torque_limit],
-                           DRUM_RADIUS, params[Param.winch_load_feedforward] != 0.0)
+                           DRUM_RADIUS, params[Param.winch_load_feedforward] != 0.0,
+                           avoidance_torque(params, state))
     state[State.integral] = integral
     outputs[Output.delta_a_cmd] = da
     outputs[Output.delta_e_cmd] = de
@@ -487,16 +496,17 @@ def set_point(params: np.ndarray, inputs: np.ndarray, state: np.ndarray, h: floa
             inputs[Input.tether_force_kite] <= params[Param.avoidance_exit_force]
             or mode == RETRACTION):  # the retraction unloads the tether by itself
         state[State.avoiding] = 0.0
-    bandwidth = params[Param.force_set_bandwidth]
-    if state[State.avoiding] != 0.0:
-        target, bandwidth = params[Param.force_set_avoidance], params[Param.avoidance_bandwidth]
-    elif mode == TO_TRACTION:  # rises with the path rotation
+    if mode == TO_TRACTION:  # rises with the path rotation
         target = params[Param.force_set_retraction] + rotation_progress(params, state) * (
             params[Param.force_set_traction] - params[Param.force_set_retraction])
     elif mode == TRACTION or mode == TO_RETRACTION:
         target = params[Param.force_set_traction]
     else:
         target = params[Param.force_set_retraction]
+    bandwidth = params[Param.force_set_bandwidth]
+    state[State.phase_force_set] = follow(state[State.phase_force_set], target, bandwidth, h)
+    if state[State.avoiding] != 0.0:
+        target, bandwidth = params[Param.force_set_avoidance], params[Param.avoidance_bandwidth]
     state[State.force_set] = follow(state[State.force_set], target, bandwidth, h)
 
 
@@ -601,6 +611,18 @@ def holding_integral(params: np.ndarray, inputs: np.ndarray, force_set: float) -
     force = inputs[Input.tether_force_ground]
     hold = holding_torque(force, inputs[Input.reel_speed], DRUM_RADIUS)
     return hold - params[Param.kp] * (force - force_set)
+
+
+@njit(cache=True)
+def avoidance_torque(params: np.ndarray, state: np.ndarray) -> float:
+    """The plain PI's avoidance feed-forward (N m): -r (F_set - F_set,phase) if switched on.
+
+    Zero in nominal flight, where the two set points are one; during the manoeuvre it is
+    the load torque the set-point drop releases, which the paper's PI leaves to its integral.
+    """
+    if params[Param.winch_avoidance_feedforward] != 0.0:
+        return -DRUM_RADIUS * (state[State.force_set] - state[State.phase_force_set])
+    return 0.0
 
 
 @njit(cache=True)

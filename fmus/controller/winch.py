@@ -37,21 +37,25 @@ def holding_torque(force_ground: float, reel_speed: float, drum_radius: float) -
 @njit(cache=True)
 def torque(integral: float, h: float, force_ground: float, force_set: float, reel_speed: float,
            speed_min: float, accel_max: float, kp: float, ki: float, torque_limit: float,
-           drum_radius: float, feedforward: bool = True) -> tuple[float, float]:
+           drum_radius: float, feedforward: bool = True, offset: float = 0.0
+           ) -> tuple[float, float]:
     """Drum torque command (N m) and the integral advanced by h.
 
     tau = -r F_ground + c_f v / r + sat(k_p e + integral(k_i e)), e = F_ground - F_set;
     ``speed_min`` is the reel-speed floor (m/s), ``accel_max`` the ceiling on
     the reel-out acceleration (m/s2) the PI part may ask for. Without
     ``feedforward``, the paper's plain PI: tau = sat(k_p e + integral(k_i e)) within
-    the torque limit (anti-windup there), no floor and no ceiling.
+    the torque limit (anti-windup there), no floor and no ceiling, plus ``offset`` (N m),
+    a feed-forward the controller adds (0 for the paper's PI).
     """
     error = force_ground - force_set
     candidate = integral + ki * error * h
     if not feedforward:
-        if abs(kp * error + candidate) < torque_limit or abs(candidate) < abs(integral):
+        if abs(offset + kp * error + candidate) < torque_limit \
+                or abs(candidate) < abs(integral):
             integral = candidate
-        return min(max(kp * error + integral, -torque_limit), torque_limit), integral
+        tau = offset + kp * error + integral
+        return min(max(tau, -torque_limit), torque_limit), integral
     r = drum_radius
     bound = DRUM_INERTIA * REEL_ACCEL_LIMIT / r  # N m, PI torque at the acceleration limit
     floor = DRUM_INERTIA / r * SPEED_GAIN * (speed_min - reel_speed)
