@@ -7,11 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from kiteguard.fmus.common.vehicle import MASS
+from kiteguard.fmus.common.vehicle import ALPHA_MAX, ALPHA_MIN, MASS
+from kiteguard.fmus.common.vehicle import GRAVITY as G
 from kiteguard.fmus.controller.inversion import (
-    ALPHA_MAX,
-    ALPHA_MIN,
-    G,
     airspeed_missing,
     alpha_for_lift,
     bank_and_lift,

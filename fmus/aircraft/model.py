@@ -51,10 +51,12 @@ from ..common.ports import Ports
 from ..common.vehicle import (
     ACTUATOR_BANDWIDTH,
     ACTUATOR_RATE,
+    AIR_DENSITY,
     AREA,
     CHORD,
     DEFLECTION_LIMITS,
     DET_XZ,
+    GRAVITY,
     JX,
     JXZ,
     JY,
@@ -125,9 +127,9 @@ class RigidBodyAircraft(Ports):
                   minimum=-50.0, maximum=50.0),
         Parameter("omega0_B_z", 0.0, "rad/s", "initial body yaw rate r",
                   minimum=-50.0, maximum=50.0),
-        Parameter("rho", 1.225, "kg/m3", "air density (0 switches off aerodynamics and "
+        Parameter("rho", AIR_DENSITY, "kg/m3", "air density (0 switches off aerodynamics and "
                   "propeller)", minimum=0.0, maximum=2.0),
-        Parameter("gravity", 9.81, "m/s2", "gravitational acceleration (0 switches off the "
+        Parameter("gravity", GRAVITY, "m/s2", "gravitational acceleration (0 switches off the "
                   "weight)", minimum=0.0, maximum=30.0),
         Parameter("substeps", 2, "1", "RK4 sub-steps per communication step", "Integer",
                   minimum=1, maximum=100),

@@ -17,6 +17,11 @@ from __future__ import annotations
 
 import math
 
+# --- environment -------------------------------------------------------------------------
+
+AIR_DENSITY = 1.225  # kg/m3, ISA sea level (the default of every model's ``rho``)
+GRAVITY = 9.81  # m/s2
+
 # --- aircraft: mass, inertia, geometry -------------------------------------------------
 
 MASS = 36.8  # kg
@@ -80,6 +85,7 @@ TETHER_MASS_PER_LENGTH = 0.0046  # kg/m (the paper's "density")
 TETHER_DIAMETER = 0.0025  # m
 TETHER_DRAG_COEFFICIENT = 1.2
 RUPTURE_FORCE = 2000.0  # N, tether tension above which the tether breaks
+TRACTION_FORCE_SET = 0.8 * RUPTURE_FORCE  # N, the paper's traction set point, 20 % below
 
 # --- winch -----------------------------------------------------------------------------
 

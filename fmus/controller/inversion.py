@@ -24,11 +24,9 @@ import math
 from numba import njit
 
 from ..aircraft.aero import coefficients
-from ..common.vehicle import AREA
+from ..common.vehicle import ALPHA_MAX, ALPHA_MIN, AREA, GRAVITY
 from .numerics import Mat, Vec, mat_vec, scale, unit
 
-G = 9.81  # m/s2
-ALPHA_MIN, ALPHA_MAX = math.radians(-6.0), math.radians(9.0)  # rad, validity of the aero fit
 BISECTION_TOLERANCE = 1e-12  # rad
 
 
@@ -52,7 +50,7 @@ def bank_and_lift(nu_chi: float, nu_gamma: float, v_k: float, chi: float, gamma:
     """(mu_set, C_L,set) of paper Eqs. bank_set and alpha_set; |mu_set| <= ``bank_limit``."""
     _, f_ty, f_tz = tether_force_set_k(position_o, chi, gamma, force_set)
     f_y = mass * nu_chi * math.cos(gamma) * v_k - f_ty
-    f_z = mass * nu_gamma * v_k + math.cos(gamma) * mass * G + f_tz
+    f_z = mass * nu_gamma * v_k + math.cos(gamma) * mass * GRAVITY + f_tz
     mu = min(max(math.atan2(f_y, f_z), -bank_limit), bank_limit)
     lift = math.hypot(f_y, f_z) / (0.5 * rho * airspeed * airspeed * AREA)
     return mu, lift
@@ -75,7 +73,7 @@ def force_within_lift(nu_chi: float, nu_gamma: float, v_k: float, chi: float, ga
         return force_set
     _, c_y, c_z = tether_force_set_k(position_o, chi, gamma, -1.0)  # f_y = a + F c_y ...
     a = mass * nu_chi * math.cos(gamma) * v_k
-    b = mass * nu_gamma * v_k + math.cos(gamma) * mass * G
+    b = mass * nu_gamma * v_k + math.cos(gamma) * mass * GRAVITY
     c_z = -c_z
     limit = lift_max * 0.5 * rho * airspeed * airspeed * AREA
     qa, qb, qc = c_y * c_y + c_z * c_z, 2.0 * (a * c_y + b * c_z), a * a + b * b - limit * limit

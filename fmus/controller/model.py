@@ -59,7 +59,14 @@ from numba import njit
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.roles import role_variables
-from ..common.vehicle import DRUM_RADIUS, MASS, REEL_SPEED_MIN
+from ..common.vehicle import (
+    AIR_DENSITY,
+    ALPHA_MIN,
+    DRUM_RADIUS,
+    MASS,
+    REEL_SPEED_MIN,
+    TRACTION_FORCE_SET,
+)
 from .flight import allocate, bank_angle, body_rate_command, reference_model
 from .guidance import (
     angle_rates,
@@ -70,7 +77,6 @@ from .guidance import (
     wrap,
 )
 from .inversion import (
-    ALPHA_MIN,
     airspeed_missing,
     alpha_for_lift,
     bank_and_lift,
@@ -144,7 +150,7 @@ class PumpingCycleController(Ports):
         Parameter("wind_direction", 0.0, "rad", "mean wind direction the path is aligned with "
                   "(towards, clockwise from north)",
                   minimum=-7.0, maximum=7.0),
-        Parameter("rho", 1.225, "kg/m3", "air density of the inversion",
+        Parameter("rho", AIR_DENSITY, "kg/m3", "air density of the inversion",
                   minimum=0.0, maximum=2.0),
         # path and cycle
         Parameter("path_width", 200.0, "m", "lemniscate half-width b r (arc length)",
@@ -173,7 +179,8 @@ class PumpingCycleController(Ports):
                   "set-point rise) after which the transition counts as traction",
                   minimum=0.0, maximum=1.0),
         # set points
-        Parameter("force_set_traction", 1600.0, "N", "tether force set point in traction",
+        Parameter("force_set_traction", TRACTION_FORCE_SET, "N",
+                  "tether force set point in traction",
                   minimum=0.0, maximum=1e5),
         Parameter("force_set_retraction", 200.0, "N", "tether force set point in retraction",
                   minimum=0.0, maximum=1e5),

@@ -2,8 +2,8 @@
 
 ``model_path`` empty (default): the paper's threshold predictor F_t > (1 + q)
 F_set,traction, with F_t the tether force at the aircraft and F_set,traction
-the traction set point (``force_set_traction``, the controller's own default
-1600 N: keep the two in step). The score is F_t / ((1 + q) F_set,traction) - 1
+the traction set point (``force_set_traction``; its default and the controller's are
+``vehicle.TRACTION_FORCE_SET``, 1600 N). The score is F_t / ((1 + q) F_set,traction) - 1
 and the flag is set while it is positive. It watches the figure-of-eight
 phases only (flight modes 1 traction, 2 and 4 the transitions, where the
 paper's ruptures happen); in launch and retraction the score is -1 and the
@@ -62,7 +62,7 @@ from numba import njit
 
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
-from ..common.vehicle import FIGURE_OF_EIGHT_MODES
+from ..common.vehicle import FIGURE_OF_EIGHT_MODES, TRACTION_FORCE_SET
 from .features import base_names, plan
 from .svm import (
     INPUT_SIGNALS,
@@ -89,9 +89,10 @@ class Monitor(Ports):
                   "(threshold predictor)", minimum=0.0, maximum=100.0),
         Parameter("model_path", "", "", "SVM model file (model.json written by kiteguard "
                   "train); empty: threshold predictor", "String", is_file=True),
-        Parameter("force_set_traction", 1600.0, "N", "the traction set point F_set,traction "
-                  "the threshold (1 + q) F_set,traction refers to (the controller's "
-                  "force_set_traction)", minimum=1e-6, maximum=1e6),
+        Parameter("force_set_traction", TRACTION_FORCE_SET, "N",
+                  "the traction set point F_set,traction the threshold (1 + q) "
+                  "F_set,traction refers to (the controller's force_set_traction)",
+                  minimum=1e-6, maximum=1e6),
         Parameter("lead_time", 0.0, "s", "threshold predictor: apply the rule to F_t + "
                   "lead_time dF_t/dt (0: the paper's rule on F_t)", minimum=0.0, maximum=100.0),
         Parameter("rate_bandwidth", 10.0, "rad/s", "low-pass of the F_t rate the "

@@ -61,9 +61,11 @@ from numba import njit
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.vehicle import (
+    AIR_DENSITY,
     DRUM_FRICTION,
     DRUM_INERTIA,
     DRUM_RADIUS,
+    GRAVITY,
     REEL_ACCEL_LIMIT,
     REEL_SPEED_MAX,
     REEL_SPEED_MIN,
@@ -113,9 +115,9 @@ class ParticleTetherWinch(Ports):
                   "of the winch assumes vehicle.DRUM_RADIUS)", minimum=0.01, maximum=2.0),
         Parameter("brake", False, "1", "drum held by its brake: the length stays fixed",
                   "Boolean"),
-        Parameter("rho", 1.225, "kg/m3", "air density (0 switches off the tether drag)",
+        Parameter("rho", AIR_DENSITY, "kg/m3", "air density (0 switches off the tether drag)",
                   minimum=0.0, maximum=2.0),
-        Parameter("gravity", 9.81, "m/s2", "gravitational acceleration (0: weightless tether)",
+        Parameter("gravity", GRAVITY, "m/s2", "gravitational acceleration (0: weightless tether)",
                   minimum=0.0, maximum=30.0),
         Parameter("substeps", 1, "1", "minimum integration sub-steps per communication "
                   "step (more are taken to stay within half the stability limit)", "Integer",
