@@ -1,6 +1,6 @@
 """The co-simulation master: a fixed-step Gauss-Seidel algorithm over slaves.
 
-Stepping order (documented in the README): at each base step ``t_i = i h`` the
+Stepping order (documented in ``docs/scenarios.md``): at each base step ``t_i = i h`` the
 noise channels take theta's 10 Hz sample ``floor(10 t_i)``; then each component
 due at ``t_i`` (every ``step_size / h``-th base step), in the scenario's ``order``,
 gets its inputs from the newest outputs of the others, steps from ``t_i`` by its

@@ -1,6 +1,6 @@
 """Scenario files: load YAML, apply ``--set`` overrides, validate against the schema.
 
-The format is documented in the README and by ``schema/scenario.schema.json``.
+The format is documented in ``docs/scenarios.md`` and by ``schema/scenario.schema.json``.
 """
 
 from __future__ import annotations
