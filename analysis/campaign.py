@@ -24,9 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE
+from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
 
 from . import ccdf
+from .awe import TETHER_RUPTURE
 from .executors import AWEModel
 from .runner import (
     CSV_DIR,
@@ -63,7 +64,7 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
     from kiteguard.orchestrator.scenario import load_scenario
 
     out = Path(out)
-    upset = load_scenario(str(scenario), list(overrides)).upset
+    upset = load_scenario(str(scenario), list(overrides)).upset or TETHER_RUPTURE
     threshold = upset.threshold if threshold is None else threshold
     settings = {"scenario": str(scenario), "overrides": list(overrides),
                 "first_seed": first_seed, "seeds": seeds, "signal": upset.signal,

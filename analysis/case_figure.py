@@ -34,6 +34,7 @@ import numpy as np  # noqa: E402
 
 from kiteguard.orchestrator.upset import Upset  # noqa: E402
 
+from .awe import TETHER_RUPTURE  # noqa: E402
 from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
 from .segmentation import study_upset  # noqa: E402
 
@@ -92,7 +93,7 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
         sc = load_scenario(problem["file"], overrides + list(extra) + ["execution=in_process"])
         runs[label] = System(sc).run(theta=theta)
     return {"id": key, "predictor": spec.name,
-            "upset": study_upset(study) or Upset(), **runs}
+            "upset": study_upset(study) or TETHER_RUPTURE, **runs}
 
 
 def trigger_times(upset: Upset, t_without: np.ndarray, upset_signal: np.ndarray | None,

@@ -308,8 +308,11 @@ def _check(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from kiteguard.orchestrator.master import run_scenario
 
+    from .awe import awe_observers
+
     summary = run_scenario(args.scenario, args.out, args.seed, args.overrides, args.fmu_dir,
-                           progress=True, execution=args.execution).summary
+                           progress=True, execution=args.execution,
+                           observers=awe_observers()).summary
     print(json.dumps(summary, indent=1))
     if summary["status"] != "ok":
         print(f"error: {summary['error']}", file=sys.stderr)

@@ -39,8 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.orchestrator.upset import Upset
-
+from .awe import TETHER_RUPTURE
 from .runner import (
     MAX_ERROR_FRACTION,
     Journal,
@@ -186,7 +185,7 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     problem = summary["problem"]
     scenario, overrides = problem["file"], tuple(problem.get("overrides") or ())
     threshold = float(summary["threshold"])
-    upset = study_upset(study) or Upset()
+    upset = study_upset(study) or TETHER_RUPTURE
     f_trac = traction_set_point(scenario, overrides)
     parsed = [parse_predictor("none", f_trac)] + [
         parse_predictor(s, f_trac) for s in predictors if s != "none"]

@@ -38,6 +38,7 @@ import numpy as np
 from kiteguard.orchestrator.upset import Upset
 
 from . import rundata, sandbox
+from .awe import TETHER_RUPTURE, awe_observers
 from .subset import (
     CRASH,
     ERROR,
@@ -106,11 +107,11 @@ class AWEModel:
         from kiteguard.orchestrator.scenario import load_scenario
 
         scenario = load_scenario(self.scenario, list(self.overrides))
-        system = System(scenario, self.fmu_dir, self.execution)
+        system = System(scenario, self.fmu_dir, self.execution, awe_observers())
         # the first steps compile the models' kernels (seconds with a cold cache): do it
         # here, so that the per-sample wall-time limit measures simulations only
         system.run(seed=0, stop_time=min(WARM_UP_S, scenario.stop_time))
-        upset = self.upset or scenario.upset
+        upset = self.upset or scenario.upset or TETHER_RUPTURE
         signal = upset.signal
         if signal not in system.log_columns:
             raise ValueError(f"signal {signal!r} is not logged by {self.scenario}")

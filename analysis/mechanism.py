@@ -53,9 +53,9 @@ from kiteguard.fmus.common.vehicle import (
     TO_TRACTION,
     TRACTION,
 )
-from kiteguard.orchestrator.pumping_cycles import REACTION_SHIFT
 from kiteguard.orchestrator.upset import Upset
 
+from .awe import REACTION_SHIFT
 from .runner import StudyError, write_json
 from .segmentation import read_csv, study_upset
 from .subset import OK

@@ -49,6 +49,7 @@ from kiteguard.fmus.common.vehicle import ALPHA_MAX, REEL_SPEED_MAX
 from kiteguard.orchestrator.errors import Problem, ScenarioError
 from kiteguard.orchestrator.upset import Upset
 
+from .awe import TETHER_RUPTURE
 from .runner import StudyError, write_json
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "pipeline.schema.json"
@@ -56,7 +57,7 @@ OMEGA_KEY = "components.controller.parameters.omega_0r"
 PAPER_SCALE = "paper"  # the sizes as written (defaults: the paper's), plus scales.paper
 
 UPSET_KINDS: dict[str, Upset] = {
-    "rupture": Upset(),
+    "rupture": TETHER_RUPTURE,
     "path_error": Upset("controller.path_error", 30.0),
     "stall": Upset("aircraft.alpha", ALPHA_MAX, hold=1.0),
     "winch_saturation": Upset("tether_winch.reel_speed", REEL_SPEED_MAX - 0.01, hold=2.0),
@@ -106,7 +107,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 def resolve_upset(spec: dict[str, Any]) -> Upset:
     """The :class:`Upset` of a pipeline's ``upset`` key (its kind's, changed by the keys)."""
     kind = spec.get("kind", "rupture")
-    base = UPSET_KINDS.get(kind, Upset(""))
+    base = UPSET_KINDS.get(kind, Upset("", float("nan")))  # kind 'signal' states both
     if kind == "signal" and not ("signal" in spec and ("above" in spec or "below" in spec)):
         raise ValueError("kind 'signal' needs 'signal' and 'above' or 'below'")
     below = "below" in spec or (base.below and "above" not in spec)
@@ -274,7 +275,8 @@ class Pipeline:
         t = self.s["training"]
         study = self.out / "train_ss"
         seg = Segmentation(window=t["window"], reaction_shift=t["reaction_shift"],
-                           window_shift=t["window_shift"], upset=study_upset(study) or Upset())
+                           window_shift=t["window_shift"],
+                           upset=study_upset(study) or TETHER_RUPTURE)
         result = train_study([study], folder, seg, n_components=t["components"],
                              progress=self.progress)
         training = result.model.header["training"]

@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from kiteguard.fmus.monitor.svm import wind_w as wind_in_w
-from kiteguard.orchestrator.pumping_cycles import REACTION_SHIFT
-from kiteguard.orchestrator.scenario import DEFAULT_UPSET
 from kiteguard.orchestrator.upset import Upset
+
+from .awe import REACTION_SHIFT, TETHER_RUPTURE
 
 Columns = Mapping[str, np.ndarray]
 
@@ -76,7 +76,7 @@ class Segmentation:
     window: float = 5.0
     reaction_shift: float = REACTION_SHIFT
     window_shift: float = 0.2
-    upset: Upset = DEFAULT_UPSET
+    upset: Upset = TETHER_RUPTURE
 
 
 def study_upset(folder: str | Path) -> Upset | None:
@@ -99,7 +99,7 @@ def study_upset(folder: str | Path) -> Upset | None:
                                  "(made before kiteguard recorded them); give them with "
                                  "--upset-signal and --upset-limit")
             upset = (Upset.from_json(record["upset"]) if "upset" in record
-                     else Upset(str(record["signal"])))
+                     else Upset(str(record["signal"]), float(threshold)))
             return replace(upset, limit=-float(threshold) if upset.below else float(threshold))
     return None
 

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from . import ccdf
+from .awe import TETHER_RUPTURE
 from .runner import (
     CSV_DIR,
     MAX_ERROR_FRACTION,
@@ -217,7 +218,7 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
     else:
         if keep_csv not in KEEP_CSV:
             raise StudyError(f"keep_csv must be one of {', '.join(KEEP_CSV)}, got {keep_csv!r}")
-        upset = load_scenario(path, list(overrides or ())).upset
+        upset = load_scenario(path, list(overrides or ())).upset or TETHER_RUPTURE
         g_star = upset.threshold if threshold is None else threshold
         model = AWEModel(str(path), tuple(overrides or ()),
                          str(fmu_dir) if fmu_dir is not None else None, upset=upset,

@@ -40,6 +40,7 @@ from matplotlib.figure import Figure
 from kiteguard.orchestrator.upset import Upset
 
 from . import paper_reference as paper
+from .awe import TETHER_RUPTURE
 from .ranking import check_rows, confidence_interval, load_table
 from .tradeoff import PAPER as PAPER_OMEGA
 from .tradeoff import REFERENCE_OMEGA, omega_of
@@ -772,7 +773,7 @@ def render(directory: str | Path) -> str:
         loss_inputs_section(loaded, ref),
         ranking_section(d),
         case_section(d, loaded[0] if loaded else None),
-        case_traces_section(d, Upset.from_json(settings.get("upset") or Upset().to_json())),
+        case_traces_section(d, Upset.from_json(settings.get("upset") or TETHER_RUPTURE.to_json())),
     ]
     nav = "".join(f"<a href='#{a}'>{t}</a>" for a, t in (
         ("settings", "Settings"), ("sweep", "p_f vs omega_0r"), ("studies", "Studies"),

@@ -262,7 +262,7 @@ def check_logging(scenario: Scenario) -> list[Problem]:
     or noise."""
     problems = []
     named = [("stop_when.signal", scenario.stop_when[0])] if scenario.stop_when else []
-    if "upset" in scenario.raw:  # the default upset is checked by the study that uses it
+    if scenario.upset is not None:  # a study's default upset is checked by the study
         named.append(("upset.signal", scenario.upset.signal))
     for key, signal in named:
         role, var = signal.split(".", 1)

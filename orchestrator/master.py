@@ -66,8 +66,9 @@ class System:
     >>> result.signal("tether_winch.force_ground").max()
 
     ``execution`` (``"fmu"`` or ``"in_process"``; default: the scenario's) says how
-    the built-in components run; ``observers`` replaces the standard NaN check and
-    pumping-cycle metrics (the recorder is always there).
+    the built-in components run; ``observers`` replaces the standard ones (the NaN
+    check; the recorder is always there): an application passes its own here, as the
+    AWE layer does its pumping-cycle metrics (:func:`kiteguard.analysis.awe.awe_observers`).
     """
 
     def __init__(self, scenario: Scenario | Checked, fmu_dir: Path | None = None,
@@ -163,7 +164,7 @@ class System:
         The noise is ``theta`` (shape (n, 3), 10 Hz standard-normal samples) if
         given, else drawn from ``seed``, else from the scenario's seed or theta
         file. A failed run returns ``status: error`` and the rows up to the failure;
-        the observers' fields (pumping cycles, ...) then cover those rows. With
+        the observers' fields then cover those rows. With
         ``csv`` the rows are streamed into that file as they come (opened first, so
         a bad path fails before the run, with OSError); else nothing is written.
         """
@@ -361,11 +362,15 @@ def write_csv(result: RunResult, path: Path) -> None:
 
 def run_scenario(path: str | Path, out: Path | None = None, seed: int | None = None,
                  overrides: list[str] | None = None, fmu_dir: Path | None = None,
-                 progress: bool = False, execution: str | None = None) -> RunResult:
-    """Load, run and write ``OUT/<name>.csv`` and ``OUT/summary.json``."""
+                 progress: bool = False, execution: str | None = None,
+                 observers: list[Any] | None = None) -> RunResult:
+    """Load, run and write ``OUT/<name>.csv`` and ``OUT/summary.json``.
+
+    ``observers`` as for :class:`System` (``kiteguard run`` passes the AWE layer's).
+    """
     scenario = load_scenario(path, overrides)
     out = Path(out) if out is not None else scenario.output
-    system = System(scenario, fmu_dir, execution)
+    system = System(scenario, fmu_dir, execution, observers)
     try:
         result = system.run(seed=seed, progress=progress, csv=out / f"{scenario.name}.csv")
         result.summary["execution"] = system.execution

@@ -2,9 +2,10 @@
 
 An observer ``attach``es to the plan before the first run (the built-in ones
 switch on work the stepping kernel does natively, so a step makes no Python
-call) and ``finish``es each run with fields for its summary. The recorder and
-the NaN/Inf check are generic; the pumping-cycle metrics
-(:mod:`.pumping_cycles`) are the AWE-specific observer the standard set adds.
+call) and ``finish``es each run with fields for its summary. The recorder, the CSV
+stream and the NaN/Inf check are generic; an application adds its own observers (the
+AWE layer's pumping-cycle metrics, :mod:`kiteguard.analysis.awe`) through
+``System(observers=...)``.
 """
 
 from __future__ import annotations
@@ -109,7 +110,5 @@ class FiniteCheck:
 
 
 def standard_observers() -> list[Any]:
-    """The observers every kiteguard run has besides the recorder: NaN check, cycle metrics."""
-    from .pumping_cycles import PumpingCycleMetrics
-
-    return [FiniteCheck(), PumpingCycleMetrics()]
+    """The observers a System has besides the recorder unless it is given others: NaN check."""
+    return [FiniteCheck()]

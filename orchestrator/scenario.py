@@ -27,8 +27,6 @@ MAX_STEPS = 1e9  # base steps of one run
 NOISE_RATE = 10.0  # Hz, rate of the standard-normal noise samples (paper)
 NOISE_CHANNELS = ("eta_u", "eta_v", "eta_w")
 BUILTIN_PREFIX = "builtin:"
-DEFAULT_UPSET = Upset()
-"""Tether rupture: the tether force at the aircraft (the paper's F_t) above its rating."""
 
 
 @lru_cache(maxsize=1)
@@ -107,7 +105,7 @@ class Scenario:
     execution: str = "fmu"  # how built-in components run: "fmu" or "in_process"
     overrides: list[Override] = field(default_factory=list)
     stop_when: tuple[str, float] | None = None  # (signal, value): end once it is above
-    upset: Upset = DEFAULT_UPSET  # what a study of the scenario counts as an upset
+    upset: Upset | None = None  # what a study of the scenario counts (None: the study's default)
 
     @property
     def base_dir(self) -> Path:
@@ -308,5 +306,5 @@ def _build(file: str, path: Path, data: dict[str, Any]) -> Scenario:
         execution=data.get("execution", "fmu"), overrides=overrides,
         stop_when=(data["stop_when"]["signal"], float(data["stop_when"]["above"]))
         if "stop_when" in data else None,
-        upset=Upset.from_json(data["upset"]) if "upset" in data else DEFAULT_UPSET,
+        upset=Upset.from_json(data["upset"]) if "upset" in data else None,
     )

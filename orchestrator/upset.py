@@ -2,8 +2,9 @@
 
 One definition serves every step (the scenario key ``upset``): the g of a subset
 simulation and the failures of a campaign (step A), the time a run is labelled upset
-from (step B), and the miss of an evaluation (step C). Tether rupture is the default:
-``tether_winch.force_kite`` above 2 kN, the paper's F_t at the aircraft.
+from (step B), and the miss of an evaluation (step C). A scenario without the key states
+none; the study applies its application's default (the AWE layer's tether rupture,
+:data:`kiteguard.analysis.awe.TETHER_RUPTURE`).
 
 ``g`` is continuous, so subset simulation has a gradient to climb: for ``hold`` = 0
 it is the run's maximum of s = +signal (``above``) or -signal (``below``); for a hold
@@ -20,15 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
-
 
 @dataclass(frozen=True)
 class Upset:
     """``signal`` ('role.variable') beyond ``limit`` (its unit) for at least ``hold`` s."""
 
-    signal: str = "tether_winch.force_kite"
-    limit: float = RUPTURE_FORCE
+    signal: str
+    limit: float
     below: bool = False  # the upset is the signal falling below the limit
     hold: float = 0.0  # s the signal must stay beyond the limit
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from kiteguard.analysis.awe import awe_observers
 from kiteguard.orchestrator.master import System
 from kiteguard.orchestrator.scenario import load_scenario
 
@@ -26,8 +27,8 @@ CYCLE_FIELDS = ("duration_s", "mean_power_W", "rms_force_error_traction_N",
 
 
 def _run(name: str, fmu_dir: Path, overrides: list[str], seed: int | None) -> dict[str, Any]:
-    summary = System(load_scenario(name, overrides), fmu_dir, execution="in_process"
-                     ).run(seed=seed).summary
+    summary = System(load_scenario(name, overrides), fmu_dir, execution="in_process",
+                     observers=awe_observers()).run(seed=seed).summary
     if summary["status"] != "ok":
         raise AssertionError(f"{name} seed {seed}: {summary['error']}")
     return summary

@@ -14,6 +14,7 @@ from controller_trace import OUTPUTS, SEGMENTS, TRACE, block_means, held, replay
 from numba import njit
 from numba.core.runtime import _nrt_python, rtsys  # numba's switch of its allocation counts
 
+from kiteguard.analysis.awe import awe_observers
 from kiteguard.fmus.aircraft.aero import coefficients
 from kiteguard.fmus.aircraft.model import euler_to_quat, rotation
 from kiteguard.fmus.common.vehicle import (
@@ -486,7 +487,7 @@ def test_the_recorded_inputs_give_the_pinned_outputs() -> None:
 # -- closed loop through FMI -----------------------------------------------------------------
 @pytest.fixture(scope="module")
 def cycle(fmu_dir: Path) -> RunResult:
-    return System(load_scenario("nominal"), fmu_dir).run()
+    return System(load_scenario("nominal"), fmu_dir, observers=awe_observers()).run()
 
 
 def test_one_nominal_pumping_cycle(cycle: RunResult) -> None:
@@ -516,7 +517,7 @@ def test_avoidance_drops_the_tension_keeps_the_path_and_resumes_traction(fmu_dir
     overrides = ["stop_time=" + str(start + 12.0), "logging.interval=0.01",
                  f"manipulators=[{{override: controller.upset_flag, value: true, start: {start}, "
                  f"stop: {start + 0.5}}}]"]
-    run = System(load_scenario("default", overrides), fmu_dir).run()
+    run = System(load_scenario("default", overrides), fmu_dir, observers=awe_observers()).run()
     assert run.summary["status"] == "ok", run.summary["error"]
     t = run.time
     force = run.signal("tether_winch.force_ground")
@@ -542,7 +543,7 @@ def test_launch_flies_to_the_re_entry_waypoint_under_power(fmu_dir: Path) -> Non
                  f"components.tether_winch.parameters.length0={math.hypot(start[0], start[2])}"]
     overrides += [f"components.aircraft.parameters.position0_O_{a}={v}"
                   for a, v in zip("xyz", start, strict=True)]
-    run = System(load_scenario("default", overrides), fmu_dir).run()
+    run = System(load_scenario("default", overrides), fmu_dir, observers=awe_observers()).run()
     assert run.summary["status"] == "ok", run.summary["error"]
     modes = run.signal("controller.flight_mode")
     throttle = run.signal("controller.throttle_cmd")
@@ -565,7 +566,8 @@ def test_the_paper_profile_flies_one_pumping_cycle(fmu_dir: Path) -> None:
         "airspeed_bandwidth": 1e12, "accel_bandwidth": 1e12,
         "lift_priority_alpha": math.pi / 2, "winch_load_feedforward": False,
         "winch_bumpless": True, "kp": 0.3, "ki": 0.025}
-    summary = System(scenario, fmu_dir, execution="in_process").run(seed=1).summary
+    summary = System(scenario, fmu_dir, execution="in_process",
+                     observers=awe_observers()).run(seed=1).summary
     assert summary["status"] == "ok" and summary["end_reason"] == "stop_when"
     assert summary["cycles_completed"] == 1 and not summary["crashed"]
     [cycle] = summary["cycles"]

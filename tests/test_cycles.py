@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kiteguard.analysis.awe import awe_observers, cycle_summary
+from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
 from kiteguard.orchestrator.master import System, run_scenario
-from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE, cycle_summary
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.upset import Upset
 
@@ -162,7 +163,7 @@ def test_a_study_sample_is_one_pumping_cycle_and_g_is_its_kite_end_peak() -> Non
 
     scenario = load_scenario("paper")
     assert scenario.upset == Upset("tether_winch.force_kite", RUPTURE_FORCE)
-    result = System(scenario, execution="in_process").run(seed=3)
+    result = System(scenario, execution="in_process", observers=awe_observers()).run(seed=3)
     s = result.summary
     assert s["end_reason"] == "stop_when" and s["cycles_completed"] == 1
     (cycle,) = s["cycles"]
@@ -229,7 +230,7 @@ def test_crash_from_a_ground_contact_error_or_a_logged_altitude_at_zero() -> Non
 
 def test_nominal_run_summary_has_the_cycle_fields(tmp_path: Path, fmu_dir: Path) -> None:
     result = run_scenario("nominal", tmp_path, seed=1, fmu_dir=fmu_dir,
-                          overrides=["stop_time=3.0"])
+                          overrides=["stop_time=3.0"], observers=awe_observers())
     written = json.loads((tmp_path / "summary.json").read_text())
     for key in ("cycles_completed", "cycles", "mean_cycle_power_W", "crashed", "crash_reason",
                 "upset", "first_upset_time_s", "max_tether_force_N", "min_airspeed_m_s",
@@ -251,7 +252,8 @@ def test_nominal_run_summary_has_the_cycle_fields(tmp_path: Path, fmu_dir: Path)
 def test_a_run_ending_on_the_ground_is_a_crash(fmu_dir: Path) -> None:
     """A kite without lift falls: the summary of the failed run says crashed, with its error."""
     system = System(load_scenario("nominal", ["components.aircraft.parameters.rho=0.0",
-                                              "stop_time=60"]), fmu_dir)
+                                              "stop_time=60"]), fmu_dir,
+                    observers=awe_observers())
     s = system.run(seed=1).summary
     assert s["status"] == "error"
     assert s["crashed"] is True and s["crash_reason"] == s["error"]

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from test_third_party import MAPPING, MONITOR, _third_party_scenario
 
+from kiteguard.analysis.awe import awe_observers
 from kiteguard.analysis.cli import main
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.master import System, run_scenario
@@ -20,8 +21,10 @@ from kiteguard.orchestrator.scenario import load_scenario
 @pytest.mark.parametrize("name", ["default", "nominal"])
 def test_fmu_and_in_process_give_byte_identical_csv(name: str, tmp_path: Path,
                                                     fmu_dir: Path) -> None:
-    fmu = run_scenario(name, tmp_path / "fmu", fmu_dir=fmu_dir, execution="fmu")
-    in_process = run_scenario(name, tmp_path / "in", fmu_dir=fmu_dir, execution="in_process")
+    fmu = run_scenario(name, tmp_path / "fmu", fmu_dir=fmu_dir, execution="fmu",
+                       observers=awe_observers())
+    in_process = run_scenario(name, tmp_path / "in", fmu_dir=fmu_dir, execution="in_process",
+                              observers=awe_observers())
     assert fmu.summary["status"] == in_process.summary["status"] == "ok"
     assert (tmp_path / "fmu" / f"{name}.csv").read_bytes() == \
         (tmp_path / "in" / f"{name}.csv").read_bytes()
@@ -48,7 +51,8 @@ def test_in_process_reports_a_crash_like_the_fmu(fmu_dir: Path) -> None:
     crash = ["stop_time=5", "components.aircraft.parameters.position0_O_z=-1.0",
              "components.aircraft.parameters.velocity0_O_z=10.0"]
     for execution in ("fmu", "in_process"):
-        summary = System(load_scenario("default", crash), fmu_dir, execution).run().summary
+        summary = System(load_scenario("default", crash), fmu_dir, execution,
+                         awe_observers()).run().summary
         assert summary["status"] == "error" and summary["crashed"] is True, summary["error"]
         assert "component 'aircraft'" in summary["error"]
         assert "below the ground" in summary["error"]

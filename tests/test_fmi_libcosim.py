@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kiteguard.analysis.awe import awe_observers
 from kiteguard.orchestrator.master import System
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.ssp import export_ssp
@@ -77,7 +78,8 @@ def test_libcosim_runs_the_closed_loop_cycle_like_kiteguard(tmp_path: Path,
     assert len(t) == steps and t[-1] == pytest.approx(scenario.stop_time - STEP)
 
     # kiteguard's master on the same FMUs, the noise inputs at 0 as in the package
-    run = System(scenario, fmu_dir).run(theta=np.zeros((steps // 10 + 1, 3)))
+    run = System(scenario, fmu_dir, observers=awe_observers()).run(
+        theta=np.zeros((steps // 10 + 1, 3)))
     assert run.summary["status"] == "ok" and run.summary["cycles_completed"] == 1
     ours = run.signal("tether_winch.force_ground")[:steps]  # row i: t = i h, as libcosim's
     settled = t >= SETTLE

@@ -1,7 +1,8 @@
-"""The master: determinism, noise input, CSV and summary, faults that stop a run."""
+"""The master: determinism, noise input, CSV and summary, faults that stop a run, genericity."""
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import json
 from pathlib import Path
@@ -9,9 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kiteguard import orchestrator
+from kiteguard.analysis.awe import awe_observers
 from kiteguard.analysis.cli import main
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.master import System, run_scenario, write_csv
+from kiteguard.orchestrator.observers import FiniteCheck
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.theta import samples_needed, theta_from_seed
 
@@ -22,6 +26,41 @@ def test_same_scenario_and_seed_give_byte_identical_csv(tmp_path: Path, fmu_dir:
     run_scenario("default", tmp_path / "c", seed=8, fmu_dir=fmu_dir)
     a, b, c = ((tmp_path / d / "default.csv").read_bytes() for d in "abc")
     assert a == b and a != c
+
+
+GENERIC_FIELDS = {"scenario", "scenario_file", "seed", "theta", "stop_time_s", "step_size_s",
+                  "steps", "status", "error", "end_reason", "wall_time_s"}
+
+
+def test_a_system_without_awe_observers_runs_with_the_generic_summary() -> None:
+    """The master alone runs a scenario: its summary has no pumping-cycle (AWE) fields."""
+    scenario = load_scenario("tethered_glider", ["stop_time=1"])
+    generic = System(scenario, execution="in_process")
+    assert [type(o) for o in generic.observers[1:]] == [FiniteCheck]  # after the recorder
+    result = generic.run()
+    assert result.summary["status"] == "ok" and set(result.summary) == GENERIC_FIELDS
+    awe = System(scenario, execution="in_process", observers=awe_observers()).run()
+    assert {"crashed", "max_tether_force_N", "upset"} <= set(awe.summary) - GENERIC_FIELDS
+    assert np.array_equal(awe.data, result.data)  # observers watch, they change nothing
+
+
+ALLOWED_IMPORTS = {"kiteguard", "kiteguard.fmus.common.roles", "kiteguard.fmus.common.slave",
+                   "kiteguard.fmus.common.units"}
+"""What orchestrator/ may import of kiteguard outside itself: the role contracts, the slave
+base and units, the component package it builds; no vehicle data, no AWE layer."""
+
+
+def test_the_master_imports_nothing_awe_specific() -> None:
+    imported = set()
+    for path in Path(orchestrator.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module)
+            elif isinstance(node, ast.Import):
+                imported.update(alias.name for alias in node.names)
+    outside = {m for m in imported if m.split(".")[0] == "kiteguard"
+               and not m.startswith("kiteguard.orchestrator")}
+    assert outside <= ALLOWED_IMPORTS, outside - ALLOWED_IMPORTS
 
 
 def test_csv_header_and_summary(tmp_path: Path, fmu_dir: Path) -> None:
@@ -171,7 +210,8 @@ def test_an_fmu_runs_normally_after_its_initialization_failed(fmu_dir: Path) -> 
 def test_stop_when_ends_the_run_at_the_first_row_above(fmu_dir: Path) -> None:
     """One pumping cycle exactly: the run ends at the row where cycle_count becomes 1."""
     stop = ["stop_time=300", "stop_when={signal: controller.cycle_count, above: 0.5}"]
-    result = System(load_scenario("nominal", stop), fmu_dir).run(seed=1)
+    result = System(load_scenario("nominal", stop), fmu_dir, observers=awe_observers()).run(
+        seed=1)
     count = result.signal("controller.cycle_count")
     assert result.summary["status"] == "ok" and result.summary["end_reason"] == "stop_when"
     assert count[-1] == 1 and not count[:-1].any()

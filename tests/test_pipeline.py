@@ -10,11 +10,13 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from kiteguard.analysis.awe import TETHER_RUPTURE
 from kiteguard.analysis.case_figure import TRACES, read_traces
 from kiteguard.analysis.cli import main
 from kiteguard.analysis.pipeline import UPSET_KINDS, load_pipeline, resolve_upset
@@ -231,8 +233,9 @@ def test_bad_pipeline_files_name_the_file_and_the_key(tmp_path: Path,
 
 
 def test_upset_kinds_and_their_keys() -> None:
-    assert resolve_upset({}) == Upset()
-    assert resolve_upset({"kind": "rupture", "above": 2400}) == Upset(limit=2400.0)
+    assert resolve_upset({}) == TETHER_RUPTURE
+    assert resolve_upset({"kind": "rupture", "above": 2400}) == replace(TETHER_RUPTURE,
+                                                                        limit=2400.0)
     assert resolve_upset({"kind": "stall", "for": 0.5}) == Upset(
         "aircraft.alpha", UPSET_KINDS["stall"].limit, hold=0.5)
     assert resolve_upset({"kind": "winch_saturation"}).hold == 2.0

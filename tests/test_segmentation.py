@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from kiteguard.analysis import segmentation as sg
-from kiteguard.orchestrator.upset import Upset
+from kiteguard.analysis.awe import TETHER_RUPTURE
 
 DT = 0.1
 
@@ -67,7 +68,8 @@ def test_limit_is_strict_and_configurable() -> None:
     run["tether_winch.force_kite"][60] = 2000.0
     _, labels, _ = sg.segment_run(run)
     assert (labels == 1).all()
-    _, labels, ends = sg.segment_run(run, sg.Segmentation(upset=Upset(limit=1999.0)))
+    lower = sg.Segmentation(upset=replace(TETHER_RUPTURE, limit=1999.0))
+    _, labels, ends = sg.segment_run(run, lower)
     assert labels[0] == -1 and ends[0] == pytest.approx(5.8)
 
 

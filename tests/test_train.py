@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,7 @@ from synthetic import synthetic_windows  # noqa: E402
 
 from kiteguard.analysis import segmentation as sg  # noqa: E402
 from kiteguard.analysis import train as tr  # noqa: E402
+from kiteguard.analysis.awe import TETHER_RUPTURE  # noqa: E402
 from kiteguard.analysis.predictor import NystroemSVM, model_of, stack_windows  # noqa: E402
 from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
 from kiteguard.fmus.monitor import features as ft  # noqa: E402
@@ -301,7 +303,7 @@ def test_cli_labels_by_the_study_s_own_upset_and_takes_the_window_shift(
     assert main(["train", str(runs_at), "--out", str(tmp_path / "m"), "--window-shift", "2.0",
                  "--components", "50"]) == 2
     seg, segments = seen
-    assert (seg.upset, seg.window_shift) == (Upset(limit=2400.0), 2.0)
+    assert (seg.upset, seg.window_shift) == (replace(TETHER_RUPTURE, limit=2400.0), 2.0)
     assert "upset where tether_winch.force_kite above 2400" in capsys.readouterr().out
     # F_t ramps by 1000 N in 1.5 s from 1500 N at 6.5 s (+-20 N noise): above 2.4 kN from
     # about 7.85 s (2 kN: 7.25 s), so the upset windows end 0.2 s before, at 7.6-7.7 s

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from kiteguard.analysis import segmentation as sg
+from kiteguard.analysis.awe import TETHER_RUPTURE
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.upset import Upset
@@ -58,15 +59,16 @@ def test_non_finite_samples_break_a_hold_and_an_empty_signal_has_no_g() -> None:
 
 
 def test_json_round_trip_and_description() -> None:
-    for upset in (Upset(), Upset("aircraft.alpha", 0.157, hold=1.0),
+    for upset in (TETHER_RUPTURE, Upset("aircraft.alpha", 0.157, hold=1.0),
                   Upset("aircraft.airspeed", 12.0, below=True, hold=0.5)):
         assert Upset.from_json(upset.to_json()) == upset
-    assert Upset().to_json() == {"signal": "tether_winch.force_kite", "above": 2000.0}
+    assert TETHER_RUPTURE.to_json() == {"signal": "tether_winch.force_kite", "above": 2000.0}
     assert Upset("aircraft.alpha", 0.157, hold=1.0).describe() == (
         "aircraft.alpha above 0.157 for 1 s")
 
 
 def test_scenario_key_sets_every_field_and_refuses_both_senses() -> None:
+    assert load_scenario("nominal").upset is None  # no key: the study's default (AWE layer's)
     s = load_scenario("project", ["upset={signal: aircraft.alpha, above: 0.157, for: 1.5}"])
     assert s.upset == Upset("aircraft.alpha", 0.157, hold=1.5)
     s = load_scenario("project", ["upset={signal: aircraft.airspeed, below: 12}"])

@@ -18,6 +18,7 @@ import json
 
 import numpy as np
 
+from kiteguard.analysis.awe import awe_observers
 from kiteguard.fmus.controller.model import TRACTION, PumpingCycleController
 from kiteguard.orchestrator.master import System
 from kiteguard.orchestrator.scenario import load_scenario
@@ -48,7 +49,7 @@ def forced_flag(name: str, overrides: list[str], seed: int, after: float, ratio:
     flag = {"override": "controller.upset_flag", "value": True, "start": start,
             "stop": start + FLAG_SECONDS}
     run = System(load_scenario(name, [*overrides, f"manipulators=[{json.dumps(flag)}]"]),
-                 execution="in_process").run(seed=seed)
+                 execution="in_process", observers=awe_observers()).run(seed=seed)
     t, force = run.time, run.signal("tether_winch.force_kite")
     later = t >= start
 

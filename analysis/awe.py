@@ -1,4 +1,10 @@
-"""Pumping-cycle metrics of one run, derived from its logged time series.
+"""The AWE layer: what the generic master is given to run kiteguard's AWE scenarios.
+
+The master (``orchestrator/``) knows slaves, plan, observers, manipulators and scenarios,
+nothing of pumping cycles or tethers; whoever builds a
+:class:`~kiteguard.orchestrator.master.System` for an AWE scenario passes it
+:func:`awe_observers` (the generic NaN check and the :class:`PumpingCycleMetrics`), and a study
+of a scenario without an ``upset`` key counts :data:`TETHER_RUPTURE`.
 
 The :class:`PumpingCycleMetrics` observer adds :func:`cycle_summary` to a run's summary
 (also to a failed run's, from the rows logged up to the failure). Signals are found by
@@ -60,11 +66,17 @@ from kiteguard.fmus.common.vehicle import (
     TO_TRACTION,
     TRACTION,
 )
+from kiteguard.orchestrator.observers import standard_observers
+from kiteguard.orchestrator.upset import Upset
 
 REACTION_SHIFT = 0.2
 """Delta T_r (s) of the paper: a predictor must flag an upset at least this long before
 the first sample above :data:`RUPTURE_FORCE` to count as a warning (the reaction time the
 avoidance manoeuvre needs; also the segmentation's default)."""
+
+TETHER_RUPTURE = Upset("tether_winch.force_kite", RUPTURE_FORCE)
+"""The upset a study counts when its scenario states none: the tether force at the aircraft
+(the paper's F_t) above its rating."""
 
 _TIME_TOL = 1e-9  # s: logged times are sums of steps, so 29.8 s may be logged as 29.8000...01
 _GROUND_MESSAGE = "below the ground"  # the built-in aircraft's words on ground contact
@@ -234,3 +246,8 @@ class PumpingCycleMetrics:
     def finish(self, result: Any) -> dict[str, Any]:
         columns = dict(zip(result.columns, result.data.T, strict=True))
         return cycle_summary(result.time, columns, result.summary["error"])
+
+
+def awe_observers() -> list[Any]:
+    """The observers of an AWE run besides the recorder: the NaN check, the cycle metrics."""
+    return [*standard_observers(), PumpingCycleMetrics()]
