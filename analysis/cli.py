@@ -16,10 +16,10 @@ from pathlib import Path
 
 from kiteguard.orchestrator.errors import ScenarioError
 
-from .executors import KEEP_CSV
-from .rundata import KEPT_SIGNALS
-from .runner import MAX_ERROR_FRACTION, StudyError
-from .subset import DEFAULT_PROPOSAL, PROPOSALS, TooManyErrors
+from .generation.subset import DEFAULT_PROPOSAL, PROPOSALS, TooManyErrors
+from .runs.executors import KEEP_CSV
+from .runs.rundata import KEPT_SIGNALS
+from .runs.runner import MAX_ERROR_FRACTION, StudyError
 
 DEFAULT_SCENARIO = "nominal"
 
@@ -75,7 +75,7 @@ def _runner_args(p: argparse.ArgumentParser, default_workers: str) -> None:
     p.add_argument("--signals", type=_signals, default=None, metavar="LIST",
                    help="comma-separated role.variable columns the kept data hold, or 'all' "
                         f"(default: the {len(KEPT_SIGNALS)} signals steps B and C read, "
-                        "kiteguard.analysis.rundata.KEPT_SIGNALS)")
+                        "kiteguard.analysis.runs.rundata.KEPT_SIGNALS)")
     p.add_argument("--max-error-fraction", type=float, default=MAX_ERROR_FRACTION,
                    metavar="F", help="share of runs without a result (errors, time-outs) "
                                      "above which the study warns and exits with 1 "
@@ -327,8 +327,8 @@ def _export_ssp(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from .report import report
-    from .study_report import is_study, write_report
+    from .reports.run_report import report
+    from .reports.study_report import is_study, write_report
 
     if is_study(args.run_dir):
         print(write_report(args.run_dir))
@@ -339,7 +339,7 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .train import main_train
+    from .prediction.train import main_train
 
     return main_train(args.study_dir, args.out, args.components, args.jobs, args.window,
                       args.window_shift, args.reaction_shift, args.upset_signal,
@@ -347,7 +347,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _ss(args: argparse.Namespace) -> int:
-    from .study import run_file
+    from .generation.subset_study import run_file
 
     try:
         summary = run_file(Path(args.file), Path(args.out), args.workers, args.scheduler,
@@ -367,7 +367,7 @@ def _ss(args: argparse.Namespace) -> int:
 
 
 def _mc(args: argparse.Namespace) -> int:
-    from .campaign import run_campaign
+    from .generation.campaign import run_campaign
 
     stats = run_campaign(args.scenario, Path(args.out), args.seeds, args.first_seed,
                          args.workers or (None if args.scheduler else 2), args.overrides,
@@ -380,7 +380,7 @@ def _mc(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from .evaluate import PAPER_MARGINS, evaluate, markdown
+    from .avoidance.evaluate import PAPER_MARGINS, evaluate, markdown
 
     specs = args.predictor or [f"threshold:{q}" for q in PAPER_MARGINS]
     rows = evaluate(args.test_study, args.out, specs, args.fp_seeds, args.first_seed,
@@ -392,7 +392,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _mechanism(args: argparse.Namespace) -> int:
-    from .mechanism import MECHANISM_JSON, MECHANISM_MD, N_NOMINAL, markdown, run_mechanism
+    from .reports.mechanism import MECHANISM_JSON, MECHANISM_MD, N_NOMINAL, markdown, run_mechanism
 
     out = args.out or args.study
     result = run_mechanism(args.study, out, args.evaluation, args.nominal, args.fly,

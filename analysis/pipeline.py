@@ -19,7 +19,7 @@ ranking              loss with the paper's and our inputs   ranking, ranking_mea
 case                 the case figure of an avoided rupture  case (case.json)
 ===================  =====================================  ==========================
 
-then writes ``DIR/report.html`` (:mod:`.study_report`). ``DIR/pipeline.json`` holds the
+then writes ``DIR/report.html`` (:mod:`.reports.study_report`). ``DIR/pipeline.json`` holds the
 resolved settings, versions and machine; ``DIR/stages.json`` every stage's wall time.
 
 Resume: every stage is one of the resumable studies (journals that survive a kill -9)
@@ -49,7 +49,7 @@ from kiteguard.fmus.common.vehicle import ALPHA_MAX, REEL_SPEED_MAX
 from kiteguard.orchestrator.errors import Problem, ScenarioError
 from kiteguard.orchestrator.upset import Upset
 
-from .runner import StudyError, write_json
+from .runs.runner import StudyError, write_json
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "pipeline.schema.json"
 OMEGA_KEY = "components.controller.parameters.omega_0r"
@@ -251,7 +251,7 @@ class Pipeline:
     # -- the stages' work ------------------------------------------------------------
 
     def _subset(self, folder: Path, sizes: dict[str, Any], omega: float, keep: str) -> None:
-        from .study import run_file
+        from .generation.subset_study import run_file
 
         run_file(Path(self.s["scenario"]), folder, resume=True, seed=sizes["seed"],
                  n_per_level=sizes["n_per_level"], max_levels=sizes["max_levels"],
@@ -259,7 +259,7 @@ class Pipeline:
                  progress=self.progress, keep_csv=keep, **self.where)
 
     def _power(self, folder: Path, omega: float) -> None:
-        from .campaign import run_campaign
+        from .generation.campaign import run_campaign
 
         p = self.s["power"]
         run_campaign(p["scenario"], folder, p["seeds"], p["first_seed"],
@@ -268,8 +268,8 @@ class Pipeline:
                      fmu_dir=self.fmu_dir, progress=self.progress, resume=True, **self.where)
 
     def _train(self, folder: Path) -> None:
-        from .segmentation import Segmentation, study_upset
-        from .train import train_study
+        from .prediction.segmentation import Segmentation, study_upset
+        from .prediction.train import train_study
 
         t = self.s["training"]
         study = self.out / "train_ss"
@@ -286,12 +286,12 @@ class Pipeline:
             "holdout_confusion": {"tp": int(tp), "fn": int(fn), "fp": int(fp), "tn": int(tn)}})
 
     def spec(self, predictor: str) -> str:
-        """A pipeline's predictor as a :func:`.evaluate.parse_predictor` spec ("svm" is the
-        model this study trains)."""
+        """A pipeline's predictor as a :func:`.avoidance.evaluate.parse_predictor` spec ("svm"
+        is the model this study trains)."""
         return f"svm:{(self.out / 'model').resolve()}" if predictor == "svm" else predictor
 
     def _evaluate(self, folder: Path) -> None:
-        from .evaluate import evaluate
+        from .avoidance.evaluate import evaluate
 
         fa = self.s["false_alarms"]
         evaluate(self.out / "test_ss", folder, [self.spec(p) for p in self.s["predictors"]],
@@ -303,14 +303,14 @@ class Pipeline:
         """The mechanism of the test ruptures (the ones the evaluation replays, so the lead
         times join by id), flown again from their theta since the test study keeps no data;
         the nominal traction samples from the training study, which keeps every run."""
-        from .mechanism import run_mechanism
+        from .reports.mechanism import run_mechanism
 
         run_mechanism(self.out / "test_ss", folder, self.out / "evaluate",
                       [self.out / "train_ss"], fly=True, fmu_dir=self.fmu_dir, **self.where)
 
     def _ranking(self, folder: Path, measured: bool) -> None:
-        from .loss import LossParameters
-        from .ranking import load_table, write
+        from .avoidance.loss import LossParameters
+        from .avoidance.ranking import load_table, write
 
         loss = self.s["loss"]
         rows, p_f_test = load_table(self.out / "evaluate" / "detection.json")
@@ -319,8 +319,8 @@ class Pipeline:
         write(rows, folder, params, loss["max_days"], measured)
 
     def _case(self, folder: Path) -> None:
-        from .case_figure import FORCE, draw, fly_case, write_traces
-        from .evaluate import parse_predictor
+        from .avoidance.case_figure import FORCE, draw, fly_case, write_traces
+        from .avoidance.evaluate import parse_predictor
 
         spec = self.spec(self.s["case"]["predictor"])
         table = json.loads((self.out / "evaluate" / "detection.json").read_text())
@@ -414,6 +414,6 @@ def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
     Pipeline(settings, out, workers, scheduler, fmu_dir, progress).run()
     if not report:
         return out / "stages.json"
-    from .study_report import write_report
+    from .reports.study_report import write_report
 
     return write_report(out)

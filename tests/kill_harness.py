@@ -107,7 +107,7 @@ def wait_for_no_sandboxes(before: set[int], timeout: float = 10.0) -> set[int]:
 
 def sandboxes() -> set[int]:
     """Pids of the running sandbox processes of this user and this interpreter (sandboxes
-    start as ``sys.executable -m kiteguard.analysis.sandbox``; another checkout's test run on
+    start as ``sys.executable -m kiteguard.analysis.runs.sandbox``; another checkout's test run on
     the same machine has its own interpreter and is not counted)."""
     pids = set()
     for entry in Path("/proc").iterdir():
@@ -119,7 +119,7 @@ def sandboxes() -> set[int]:
             uid = (entry / "status").read_text().split("Uid:")[1].split()[0]
         except (OSError, IndexError):
             continue
-        if (b"kiteguard.analysis.sandbox" in cmdline and state != "Z"
+        if (b"kiteguard.analysis.runs.sandbox" in cmdline and state != "Z"
                 and int(uid) == os.getuid()
                 and cmdline.split(b"\0")[0] == os.fsencode(sys.executable)):
             pids.add(int(entry.name))

@@ -12,8 +12,9 @@ import math
 
 import numpy as np
 
-from kiteguard.analysis.limit_states import linear
-from kiteguard.analysis.subset import Vectorised, subset_simulation
+from kiteguard.analysis.generation.limit_states import linear
+from kiteguard.analysis.generation.subset import subset_simulation
+from kiteguard.analysis.runs.outcomes import Vectorised
 
 PROBLEM = linear(dimension=10, beta=2.0)  # p_f = Phi(-2) = 0.02275: two or three levels
 N_PER_LEVEL = 20

@@ -9,8 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kiteguard.analysis.campaign import estimate, run_campaign, statistics, threshold_predictors
-from kiteguard.analysis.runner import StudyError
+from kiteguard.analysis.generation.campaign import (
+    estimate,
+    run_campaign,
+    statistics,
+    threshold_predictors,
+)
+from kiteguard.analysis.runs.runner import StudyError
 
 
 def _cycle(power: float, peak: float) -> dict[str, float]:

@@ -157,8 +157,8 @@ def test_rupture_is_decided_by_the_force_at_the_aircraft_not_at_the_ground() -> 
 
 def test_a_study_sample_is_one_pumping_cycle_and_g_is_its_kite_end_peak() -> None:
     """``paper``: the run ends at the end of its first retraction; g = max F_t over it."""
-    from kiteguard.analysis.executors import AWEModel
-    from kiteguard.analysis.subset import Sample
+    from kiteguard.analysis.runs.executors import AWEModel
+    from kiteguard.analysis.runs.outcomes import Sample
 
     scenario = load_scenario("paper")
     assert scenario.upset == Upset("tether_winch.force_kite", RUPTURE_FORCE)

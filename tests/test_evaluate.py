@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from kiteguard.analysis.avoidance.evaluate import evaluate, parse_predictor
 from kiteguard.analysis.cli import main
-from kiteguard.analysis.evaluate import evaluate, parse_predictor
-from kiteguard.analysis.runner import StudyError
+from kiteguard.analysis.runs.runner import StudyError
 
 THRESHOLD = 1760.0  # N at the aircraft: a few of 20 project cycles exceed it
 
@@ -105,7 +105,7 @@ def test_attitude_to_the_tangential_plane_on_hand_made_poses() -> None:
 
     import numpy as np
 
-    from kiteguard.analysis.case_figure import tangential_attitude
+    from kiteguard.analysis.avoidance.case_figure import tangential_attitude
     from kiteguard.fmus.aircraft.model import euler_to_quat
 
     p = np.array([[300.0, 0.0, 0.0]] * 3)
@@ -120,7 +120,7 @@ def test_attitude_to_the_tangential_plane_on_hand_made_poses() -> None:
 
 @pytest.mark.slow
 def test_case_figure_of_a_test_rupture(test_study: Path, tmp_path: Path) -> None:
-    from kiteguard.analysis.case_figure import draw, fly_case
+    from kiteguard.analysis.avoidance.case_figure import draw, fly_case
 
     case = fly_case(test_study, "threshold:0.0")
     assert case["without"].signal("tether_winch.force_kite").max() >= THRESHOLD

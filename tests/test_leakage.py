@@ -12,8 +12,8 @@ pytest.importorskip("imblearn")
 
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis import selection as sel  # noqa: E402
-from kiteguard.analysis import train as tr  # noqa: E402
+from kiteguard.analysis.prediction import selection as sel  # noqa: E402
+from kiteguard.analysis.prediction import train as tr  # noqa: E402
 
 
 def _runs(labels: np.ndarray, n_runs: int, seed: int) -> np.ndarray:

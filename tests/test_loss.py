@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kiteguard.analysis import loss as ls
-from kiteguard.analysis import paper_reference as paper
+from kiteguard.analysis.avoidance import loss as ls
+from kiteguard.analysis.avoidance import paper_reference as paper
 
 PARAMS = paper.LOSS_PARAMETERS
 DAYS = np.linspace(0.0, 60.0, 241)  # the window the paper's text describes lies inside this

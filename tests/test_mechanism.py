@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kiteguard.analysis import rundata
 from kiteguard.analysis.cli import main
-from kiteguard.analysis.mechanism import (
+from kiteguard.analysis.prediction.segmentation import read_csv
+from kiteguard.analysis.reports.mechanism import (
     ACCEL,
     AIRSPEED,
     ALPHA,
@@ -24,7 +24,7 @@ from kiteguard.analysis.mechanism import (
     limit_switches,
     run_mechanism,
 )
-from kiteguard.analysis.segmentation import read_csv
+from kiteguard.analysis.runs import rundata
 from kiteguard.fmus.common.vehicle import REEL_ACCEL_LIMIT
 
 

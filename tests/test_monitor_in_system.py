@@ -12,8 +12,8 @@ pytest.importorskip("imblearn")
 
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis import train as tr  # noqa: E402
-from kiteguard.analysis.predictor import stack_windows  # noqa: E402
+from kiteguard.analysis.prediction import train as tr  # noqa: E402
+from kiteguard.analysis.prediction.predictor import stack_windows  # noqa: E402
 from kiteguard.orchestrator.master import System  # noqa: E402
 from kiteguard.orchestrator.scenario import load_scenario  # noqa: E402
 

@@ -42,3 +42,16 @@ def test_console_script_installed(tmp_path) -> None:
     out = subprocess.run(["kiteguard", "--help"], capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode == 0
     assert all(name in out.stdout for name in SUBCOMMANDS), out.stdout
+
+
+def test_every_source_package_is_listed_for_the_wheel() -> None:
+    """pyproject.toml lists the packages by name: a subpackage left out misses the wheel."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    config = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    folders = {folder: name for name, folder in config["package-dir"].items()}
+    found = {folders[init.relative_to(root).parts[0]]
+             + "".join(f".{part}" for part in init.relative_to(root).parts[1:-1])
+             for top in folders for init in (root / top).rglob("__init__.py")}
+    assert found - set(config["packages"]) == set()

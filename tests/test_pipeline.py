@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from kiteguard.analysis.case_figure import TRACES, read_traces
+from kiteguard.analysis.avoidance.case_figure import TRACES, read_traces
 from kiteguard.analysis.cli import main
 from kiteguard.analysis.pipeline import UPSET_KINDS, load_pipeline, resolve_upset
 from kiteguard.orchestrator.errors import ScenarioError

@@ -14,8 +14,8 @@ from sklearn.metrics import matthews_corrcoef  # noqa: E402
 from sklearn.model_selection import StratifiedGroupKFold, cross_val_score  # noqa: E402
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis import predictor as pr  # noqa: E402
-from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
+from kiteguard.analysis.prediction import predictor as pr  # noqa: E402
+from kiteguard.analysis.prediction.surrogate import best_threshold  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
 
 FS = 10.0

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kiteguard.analysis import paper_reference as paper
-from kiteguard.analysis import ranking as rk
-from kiteguard.analysis.loss import DAY, LossParameters, relative_loss
+from kiteguard.analysis.avoidance import paper_reference as paper
+from kiteguard.analysis.avoidance import ranking as rk
+from kiteguard.analysis.avoidance.loss import DAY, LossParameters, relative_loss
 
 PAPER_ROWS = [r for r in paper.DETECTION if r["predictor"] != paper.NO_PREDICTOR]
 

@@ -18,13 +18,14 @@ import yaml
 from cfmu import CFmu, Var, build_fmu, require_compiler
 from kill_harness import compare, kill_and_resume, kiteguard, sandboxes, wait_for_no_sandboxes
 
-from kiteguard.analysis import rundata
 from kiteguard.analysis.cli import main
-from kiteguard.analysis.executors import AnalyticModel, AWEModel, DaskExecutor, LocalExecutor
-from kiteguard.analysis.runner import Journal, run_ensemble
-from kiteguard.analysis.segmentation import DEFAULT_SIGNALS, read_csv, segment_runs
-from kiteguard.analysis.subset import CRASH, ERROR, OK, TIMEOUT, Sample
-from kiteguard.analysis.train import result_csvs
+from kiteguard.analysis.generation.limit_states import AnalyticModel
+from kiteguard.analysis.prediction.segmentation import DEFAULT_SIGNALS, read_csv, segment_runs
+from kiteguard.analysis.prediction.train import result_csvs
+from kiteguard.analysis.runs import rundata
+from kiteguard.analysis.runs.executors import AWEModel, DaskExecutor, LocalExecutor
+from kiteguard.analysis.runs.outcomes import CRASH, ERROR, OK, TIMEOUT, Sample
+from kiteguard.analysis.runs.runner import Journal, run_ensemble
 from kiteguard.fmus.common.roles import load_role
 from kiteguard.orchestrator.scenario import builtin_scenarios
 
@@ -152,9 +153,9 @@ def test_the_process_pool_stops_its_idle_sandboxes_at_exit() -> None:
     import subprocess
     import sys
 
-    code = ("from kiteguard.analysis import sandbox\n"
-            "from kiteguard.analysis.executors import AnalyticModel\n"
-            "from kiteguard.analysis.subset import Sample\n"
+    code = ("from kiteguard.analysis.runs import sandbox\n"
+            "from kiteguard.analysis.generation.limit_states import AnalyticModel\n"
+            "from kiteguard.analysis.runs.outcomes import Sample\n"
             "model = AnalyticModel('linear', (('dimension', 2), ('beta', 1.0)))\n"
             "print(sandbox.evaluate(model, Sample(u=[1.0, 1.0]), None).status)\n")
     done = subprocess.run([sys.executable, "-W", "always::ResourceWarning", "-c", code],

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kiteguard.analysis import segmentation as sg
+from kiteguard.analysis.prediction import segmentation as sg
 from kiteguard.orchestrator.upset import Upset
 
 DT = 0.1

@@ -13,7 +13,7 @@ from sklearn.neighbors import NearestNeighbors  # noqa: E402
 from sklearn.preprocessing import StandardScaler  # noqa: E402
 from sklearn.svm import LinearSVC  # noqa: E402
 
-from kiteguard.analysis import selection as sel  # noqa: E402
+from kiteguard.analysis.prediction import selection as sel  # noqa: E402
 
 
 def correlated(n: int, seed: int) -> np.ndarray:

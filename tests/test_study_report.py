@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 from study_fixture import CASE_FOLDERS, OMEGAS, STUDIES, make_study, needs_studies
 
-from kiteguard.analysis import paper_reference as paper
-from kiteguard.analysis.case_figure import fly_case, write_traces
+from kiteguard.analysis.avoidance import paper_reference as paper
+from kiteguard.analysis.avoidance.case_figure import fly_case, write_traces
 from kiteguard.analysis.cli import main
-from kiteguard.analysis.mechanism import run_mechanism
-from kiteguard.analysis.study_report import NOT_RUN, write_report
+from kiteguard.analysis.reports.mechanism import run_mechanism
+from kiteguard.analysis.reports.study_report import NOT_RUN, write_report
 
 pytestmark = needs_studies
 PNG = b"\x89PNG\r\n\x1a\n"

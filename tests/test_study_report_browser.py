@@ -15,7 +15,7 @@ import pytest
 from headless import chromium, load
 from study_fixture import make_study, needs_studies
 
-from kiteguard.analysis.study_report import write_report
+from kiteguard.analysis.reports.study_report import write_report
 
 needs_chromium = pytest.mark.skipif(
     chromium() is None, reason="chromium is not installed: `apt-get install -y chromium` "

@@ -18,19 +18,9 @@ from scipy import stats
 from scipy.special import ndtr
 
 from kiteguard.analysis.cli import main
-from kiteguard.analysis.limit_states import PROBLEMS, linear, make_problem
-from kiteguard.analysis.runner import Journal, StudyError
-from kiteguard.analysis.study import run_study
-from kiteguard.analysis.subset import (
-    CRASH,
-    ERROR,
+from kiteguard.analysis.generation.limit_states import PROBLEMS, linear, make_problem
+from kiteguard.analysis.generation.subset import (
     PROPOSALS,
-    Batch,
-    Evaluator,
-    OnResult,
-    Outcome,
-    Sample,
-    Vectorised,
     chain_gamma,
     conditional_sampling,
     level_cov,
@@ -39,6 +29,18 @@ from kiteguard.analysis.subset import (
     monte_carlo_result,
     subset_simulation,
 )
+from kiteguard.analysis.generation.subset_study import run_study
+from kiteguard.analysis.runs.outcomes import (
+    CRASH,
+    ERROR,
+    Batch,
+    Evaluator,
+    OnResult,
+    Outcome,
+    Sample,
+    Vectorised,
+)
+from kiteguard.analysis.runs.runner import Journal, StudyError
 
 SMALL = {"linear": {"dimension": 20, "beta": 2.5}, "sphere": {"dimension": 20, "beta": 2.5},
          "two_modes": {"dimension": 20, "beta": 2.8},
@@ -263,9 +265,9 @@ def test_ccdf_passes_through_every_level_threshold() -> None:
 _SLOW_STUDY = textwrap.dedent("""
     import sys, time
     import numpy as np
-    from kiteguard.analysis.limit_states import linear
-    from kiteguard.analysis.study import run_study
-    from kiteguard.analysis.subset import Evaluator, outcome_of
+    from kiteguard.analysis.generation.limit_states import linear
+    from kiteguard.analysis.generation.subset_study import run_study
+    from kiteguard.analysis.runs.outcomes import Evaluator, outcome_of
 
     class Slow(Evaluator):  # streams one sample at a time, like a worker pool
         def map(self, samples, on_result=None):

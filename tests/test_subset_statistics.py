@@ -17,8 +17,9 @@ from scipy.integrate import dblquad
 from scipy.special import gammaln, ndtr, ndtri
 from subset_bias import N_PER_LEVEL, P_S, runs
 
-from kiteguard.analysis.limit_states import make_problem
-from kiteguard.analysis.subset import Vectorised, subset_simulation
+from kiteguard.analysis.generation.limit_states import make_problem
+from kiteguard.analysis.generation.subset import subset_simulation
+from kiteguard.analysis.runs.outcomes import Vectorised
 
 RUNS = 1000
 # mean p_hat / p_f of the engine on subset_bias.PROBLEM, measured over seeds 1e6 .. 1e6 + 4e4

@@ -12,8 +12,8 @@ from sklearn.linear_model import RidgeClassifier  # noqa: E402
 from sklearn.metrics import matthews_corrcoef  # noqa: E402
 from sklearn.preprocessing import FunctionTransformer, StandardScaler  # noqa: E402
 
-from kiteguard.analysis import selection as sel  # noqa: E402
-from kiteguard.analysis import surrogate as sur  # noqa: E402
+from kiteguard.analysis.prediction import selection as sel  # noqa: E402
+from kiteguard.analysis.prediction import surrogate as sur  # noqa: E402
 
 
 def data(n: int = 900, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from kiteguard.analysis.tradeoff import main, omega_of, point, relative
+from kiteguard.analysis.reports.tradeoff import main, omega_of, point, relative
 
 KEY = "components.controller.parameters.omega_0r"
 

@@ -14,10 +14,10 @@ pytest.importorskip("imblearn")
 from sklearn.metrics import matthews_corrcoef  # noqa: E402
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis import segmentation as sg  # noqa: E402
-from kiteguard.analysis import train as tr  # noqa: E402
-from kiteguard.analysis.predictor import NystroemSVM, model_of, stack_windows  # noqa: E402
-from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
+from kiteguard.analysis.prediction import segmentation as sg  # noqa: E402
+from kiteguard.analysis.prediction import train as tr  # noqa: E402
+from kiteguard.analysis.prediction.predictor import NystroemSVM, model_of, stack_windows  # noqa: E402
+from kiteguard.analysis.prediction.surrogate import best_threshold  # noqa: E402
 from kiteguard.fmus.monitor import features as ft  # noqa: E402
 from kiteguard.fmus.monitor import svm  # noqa: E402
 from kiteguard.fmus.monitor.features import (  # noqa: E402

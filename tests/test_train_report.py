@@ -14,10 +14,10 @@ pytest.importorskip("imblearn")
 from sklearn.metrics import confusion_matrix  # noqa: E402
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis import predictor as pr  # noqa: E402
-from kiteguard.analysis import train as tr  # noqa: E402
-from kiteguard.analysis import train_report as rp  # noqa: E402
-from kiteguard.analysis.selection import Selection, Step  # noqa: E402
+from kiteguard.analysis.prediction import predictor as pr  # noqa: E402
+from kiteguard.analysis.prediction import train as tr  # noqa: E402
+from kiteguard.analysis.prediction import train_report as rp  # noqa: E402
+from kiteguard.analysis.prediction.selection import Selection, Step  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
 
 FS = 10.0

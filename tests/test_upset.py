@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from kiteguard.analysis import segmentation as sg
+from kiteguard.analysis.prediction import segmentation as sg
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.scenario import load_scenario
 from kiteguard.orchestrator.upset import Upset
@@ -91,8 +91,8 @@ def test_segmentation_labels_from_the_hold_completion() -> None:
 
 def test_a_real_run_rates_the_scenario_upset() -> None:
     """AWEModel's g is the scenario's upset measure of the logged signal."""
-    from kiteguard.analysis.executors import AWEModel
-    from kiteguard.analysis.subset import Sample
+    from kiteguard.analysis.runs.executors import AWEModel
+    from kiteguard.analysis.runs.outcomes import Sample
     from kiteguard.orchestrator.master import System
 
     overrides = ("stop_time=20", "upset={signal: aircraft.alpha, above: 0.05, for: 2.0}")

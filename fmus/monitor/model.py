@@ -21,7 +21,7 @@ point (the tension building up at the start of a transition) it is the paper's
 rule.
 
 ``model_path`` set: the SVM predictor of a model file written by
-``analysis/train.py`` (read by :mod:`.svm`, numpy only). The monitor keeps
+``analysis/prediction/train.py`` (read by :mod:`.svm`, numpy only). The monitor keeps
 a ring buffer of the last window of every signal the selected features
 need, sampled at the model's sample rate f_s:
 

@@ -1,4 +1,4 @@
-"""Evaluation of a trained SVM upset predictor (model file of ``analysis/train.py``).
+"""Evaluation of a trained SVM upset predictor (model file of ``analysis/prediction/train.py``).
 
 The monitor FMU bundles ``fmus/`` without scikit-learn, so the fitted
 pipeline StandardScaler -> Nystroem (RBF) -> LinearSVC is stored as plain
@@ -14,7 +14,7 @@ instead of an (n_components x n_components) product. This is the same
 function as scikit-learn's ``(k @ normalization^T) @ coef`` but not the same
 rounding: the normalisation is ill-conditioned, and the two orders differ by
 up to ~1e-9 (tests/test_train.py). The predictor's offline decision
-(``analysis/predictor.py``) is this one, computed by the same compiled
+(``analysis/prediction/predictor.py``) is this one, computed by the same compiled
 :func:`row_decision` the monitor calls per sample, so online and offline agree
 bit for bit. |c_j|^2 is computed once; |z - c_j|^2 = |z|^2 - 2 z.c_j + |c_j|^2,
 clipped at 0, as scikit-learn computes it.

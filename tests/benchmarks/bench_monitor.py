@@ -28,8 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: synth
 
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis.predictor import NystroemSVM, model_of  # noqa: E402
-from kiteguard.analysis.segmentation import DEFAULT_SIGNALS  # noqa: E402
+from kiteguard.analysis.prediction.predictor import NystroemSVM, model_of  # noqa: E402
+from kiteguard.analysis.prediction.segmentation import DEFAULT_SIGNALS  # noqa: E402
 from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extract  # noqa: E402
 from kiteguard.fmus.monitor.model import Monitor  # noqa: E402
 from kiteguard.fmus.monitor.svm import save_model  # noqa: E402

@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.analysis.limit_states import Problem, make_problem
-from kiteguard.analysis.subset import DEFAULT_PROPOSAL, PROPOSALS, Vectorised, subset_simulation
+from kiteguard.analysis.generation.limit_states import Problem, make_problem
+from kiteguard.analysis.generation.subset import DEFAULT_PROPOSAL, PROPOSALS, subset_simulation
+from kiteguard.analysis.runs.outcomes import Vectorised
 
 PROBLEMS: list[tuple[str, dict[str, Any]]] = [
     ("linear", {"dimension": 1000, "beta": 5.069}),

@@ -6,7 +6,7 @@ paper's 7 signals (``tests/synthetic.py``: F_t ramps up in upset windows,
 ``--ramp`` N per sample; everything else is noise) with the paper's class
 ratio, 4221 upset to 7.1e5 nominal windows.
 
-1. Subsample (``--windows``): :func:`kiteguard.analysis.train.train` (hold-out
+1. Subsample (``--windows``): :func:`kiteguard.analysis.prediction.train.train` (hold-out
    split, greedy selection with the ridge surrogate up to
    ``--max-features``, final Nystroem pipeline); then exact
    ``SVC(rbf)`` behind the same SMOTE and scaler, same kernel
@@ -18,7 +18,7 @@ ratio, 4221 upset to 7.1e5 nominal windows.
    The final pipeline with ``--components`` Nystroem components is refitted on
    the same rows, to show what fewer components cost in MCC.
 2. Paper scale (4221 upset + 7.1e5 nominal windows): the whole of
-   :func:`~kiteguard.analysis.train.train` as ``kiteguard train`` runs it
+   :func:`~kiteguard.analysis.prediction.train.train` as ``kiteguard train`` runs it
    (hold-out split, feature extraction of 7 signals x 20 features, greedy
    selection with the ridge surrogate on ``--jobs`` threads, final
    Nystroem fit with ``--components``), each stage timed, with the peak
@@ -54,11 +54,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: synth
 
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis.predictor import BestMccCut, NystroemSVM  # noqa: E402
-from kiteguard.analysis.segmentation import DEFAULT_SIGNALS  # noqa: E402
-from kiteguard.analysis.selection import MahalanobisSMOTE, cv_splits  # noqa: E402
-from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
-from kiteguard.analysis.train import TrainResult, train  # noqa: E402
+from kiteguard.analysis.prediction.predictor import BestMccCut, NystroemSVM  # noqa: E402
+from kiteguard.analysis.prediction.segmentation import DEFAULT_SIGNALS  # noqa: E402
+from kiteguard.analysis.prediction.selection import MahalanobisSMOTE, cv_splits  # noqa: E402
+from kiteguard.analysis.prediction.surrogate import best_threshold  # noqa: E402
+from kiteguard.analysis.prediction.train import TrainResult, train  # noqa: E402
 from kiteguard.fmus.monitor.features import extract  # noqa: E402
 
 FS = 10.0

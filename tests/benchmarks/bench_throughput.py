@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.analysis import sandbox
-from kiteguard.analysis.executors import AWEModel, DaskExecutor, LocalExecutor
-from kiteguard.analysis.study import run_study
-from kiteguard.analysis.subset import Evaluator, Sample
+from kiteguard.analysis.generation.subset_study import run_study
+from kiteguard.analysis.runs import sandbox
+from kiteguard.analysis.runs.executors import AWEModel, DaskExecutor, LocalExecutor
+from kiteguard.analysis.runs.outcomes import Evaluator, Sample
 from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
 
 

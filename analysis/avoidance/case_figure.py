@@ -1,6 +1,6 @@
 """The paper's case figure: one rupture of the test study flown with and without avoidance.
 
-``python -m kiteguard.analysis.case_figure TEST_STUDY --predictor SPEC --out FIG.png
+``python -m kiteguard.analysis.avoidance.case_figure TEST_STUDY --predictor SPEC --out FIG.png
 [--id N]`` replays a rupture theta of TEST_STUDY (the first one unless ``--id``) twice
 on the study's scenario, without a predictor and with SPEC in the loop (as
 :mod:`.evaluate` flies it), and draws what the paper's Figs. upset_aircraft_visual to
@@ -10,7 +10,7 @@ Theta_tau relative to the tangential plane, and the reel speed. Beside the figur
 both flights' signals around the trigger (:data:`TRACES`, :func:`write_traces`: a small
 JSON, so that a committed study carries them), from which ``kiteguard report`` draws the
 winch acceleration, the reel speed and the wind around the trigger
-(:mod:`.mechanism_report`).
+(:mod:`..reports.mechanism_report`).
 
 Frames: W is the wind frame (x_W downwind, z_W up); the tangential plane frame tau at
 the aircraft has z_tau towards the ground station, x_tau towards the zenith and y_tau
@@ -34,8 +34,8 @@ import numpy as np  # noqa: E402
 
 from kiteguard.orchestrator.upset import Upset  # noqa: E402
 
+from ..prediction.segmentation import study_upset  # noqa: E402
 from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
-from .segmentation import study_upset  # noqa: E402
 
 FORCE = "tether_winch.force_kite"  # F_t, drawn whatever the study's upset
 
@@ -224,7 +224,7 @@ def draw(case: dict[str, Any], out: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m kiteguard.analysis.case_figure",
+    parser = argparse.ArgumentParser(prog="python -m kiteguard.analysis.avoidance.case_figure",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("test_study", type=Path)
     parser.add_argument("--predictor", required=True, help="none, threshold:Q or svm:MODEL")

@@ -1,7 +1,7 @@
 """Persistent, resumable subset-simulation (or Monte Carlo) studies in a study directory.
 
 Layout of ``OUT/`` (besides the runner's ``settings.json`` and ``records.jsonl``,
-see :mod:`kiteguard.analysis.runner`):
+see :mod:`kiteguard.analysis.runs.runner`):
 
 - each record also holds ``level``, ``chain``, ``step``, ``parent`` / ``origin``
   (ids of the state the candidate was proposed from and of the chain's seed;
@@ -20,7 +20,7 @@ resumed study replays it from the start, takes every recorded evaluation from
 theta) and evaluates only the missing ones: it ends with the same result as
 an uninterrupted study.
 
-How a run enters the estimate (:mod:`kiteguard.analysis.subset`): ``ok``
+How a run enters the estimate (:mod:`kiteguard.analysis.generation.subset`): ``ok``
 gives g; ``crash`` is a failure at every threshold and counts as P(crash)
 unless its g already reached the threshold; ``error`` and ``timeout`` are left
 out (level 0) or rejected (chains) and reported; a study whose share of them
@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from . import ccdf
-from .runner import (
+from ..runs.outcomes import Batch, Evaluator, OnResult, Sample
+from ..runs.runner import (
     CSV_DIR,
     MAX_ERROR_FRACTION,
     Journal,
@@ -48,14 +48,11 @@ from .runner import (
     warn_errors,
     write_json,
 )
+from . import ccdf
 from .subset import (
     DEFAULT_PROPOSAL,
-    Batch,
-    Evaluator,
     Level,
     MonteCarloResult,
-    OnResult,
-    Sample,
     SampleIds,
     SubsetResult,
     monte_carlo,
@@ -66,7 +63,7 @@ __all__ = ["RunStore", "StudyError", "run_file", "run_study"]
 
 
 class RunStore:
-    """The :class:`~kiteguard.analysis.subset.Recorder` writing (and replaying) a study."""
+    """The :class:`~.subset.Recorder` writing (and replaying) a study."""
 
     def __init__(self, journal: Journal, max_error_fraction: float = MAX_ERROR_FRACTION) -> None:
         self.journal = journal
@@ -194,9 +191,9 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
 
     from kiteguard.orchestrator.scenario import builtin_scenarios, load_scenario, resolve_scenario
 
-    from .executors import KEEP_CSV, AnalyticModel, AWEModel
-    from .limit_states import make_problem
-    from .subset import Vectorised
+    from ..runs.executors import KEEP_CSV, AWEModel
+    from ..runs.outcomes import Vectorised
+    from .limit_states import AnalyticModel, make_problem
 
     path = resolve_scenario(path)
     if not Path(path).is_file():

@@ -20,14 +20,14 @@ from pathlib import Path
 import numpy as np
 
 KEPT_SIGNALS: tuple[str, ...] = (
-    # step B: the predictor's on-board signals (analysis/segmentation.py DEFAULT_SIGNALS)
+    # step B: the predictor's on-board signals (analysis/prediction/segmentation.py DEFAULT_SIGNALS)
     "wind.wind_O_x", "wind.wind_O_y", "wind.wind_O_z", "wind.wind_direction",
     "aircraft.a_z_tau", "aircraft.alpha", "controller.path_error",
     # F_t at the aircraft and the ground tension, the set point and the pumping cycle
     "tether_winch.force_kite", "tether_winch.force_ground", "controller.tether_force_set",
     "controller.flight_mode", "controller.cycle_count",
     "tether_winch.reel_speed", "tether_winch.mechanical_power",
-    # the rupture mechanism (analysis/mechanism.py): the winch's bang-bang, the airspeed
+    # the rupture mechanism (analysis/reports/mechanism.py): the winch's bang-bang, the airspeed
     "tether_winch.winch_acceleration", "aircraft.airspeed",
     # step C: the predictor's flag, when a monitor flies
     "monitor.upset_flag",

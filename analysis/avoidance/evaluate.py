@@ -41,7 +41,9 @@ import numpy as np
 
 from kiteguard.orchestrator.upset import Upset
 
-from .runner import (
+from ..prediction.segmentation import study_upset
+from ..runs.outcomes import CRASH, OK, Sample
+from ..runs.runner import (
     MAX_ERROR_FRACTION,
     Journal,
     StudyError,
@@ -50,8 +52,6 @@ from .runner import (
     run_ensemble,
     write_json,
 )
-from .segmentation import study_upset
-from .subset import CRASH, OK, Sample
 
 MONITOR = "components.monitor."
 PAPER_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
@@ -179,7 +179,7 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     Writes ``out/detection.json`` (one row per predictor, "none" first) and
     ``out/detection.md``; returns the rows.
     """
-    from .executors import AWEModel
+    from ..runs.executors import AWEModel
 
     study, out = Path(study), Path(out)
     summary, ruptures = test_ruptures(study)

@@ -5,7 +5,7 @@ sample ``u`` (iid standard normal, any dimension) to a value ``g`` where a
 larger value is closer to failure; **failure is ``g >= threshold``** (the AWE
 value is the maximum tether force, failure at 2 kN). Reference problems
 stated as ``G(u) <= 0`` are converted by ``g = -G`` with threshold 0, or to an
-equivalent response (see :mod:`kiteguard.analysis.limit_states`).
+equivalent response (see :mod:`kiteguard.analysis.generation.limit_states`).
 
 Every evaluation ends with a status:
 
@@ -61,129 +61,15 @@ A level with no more than ``n_c`` valid samples raises :class:`TooManyErrors`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
-OK, CRASH, ERROR, TIMEOUT = "ok", "crash", "error", "timeout"
-VALID = (OK, CRASH)  # statuses that carry information about failure
+from ..runs.outcomes import Batch, LimitState, OnResult
+
 PROPOSALS = ("mma", "acs")
 DEFAULT_PROPOSAL = "acs"
-
-
-@dataclass
-class Outcome:
-    """The result of one evaluation: value, status, error message and what the run left.
-
-    ``run`` holds the run's summary fields and ``csv`` the kept run data (scenario
-    studies), both None otherwise.
-    """
-
-    g: float
-    status: str = OK
-    error: str | None = None
-    run: dict[str, Any] | None = None
-    csv: str | None = None
-
-
-OnResult = Callable[[int, Outcome], None]
-"""Called as each sample of a batch completes: ``(row, outcome)``."""
-
-
-@dataclass
-class Batch:
-    """Results of one batch: values (NaN without one), statuses and error messages."""
-
-    g: np.ndarray
-    status: list[str]
-    errors: list[str | None]
-
-    @classmethod
-    def of(cls, outcomes: list[Outcome]) -> Batch:
-        """The batch of these outcomes (a crash keeps its g, an error has none)."""
-        return cls(np.array([o.g if o.status in VALID else math.nan for o in outcomes],
-                            dtype=float), [o.status for o in outcomes],
-                   [o.error for o in outcomes])
-
-    @property
-    def ok(self) -> np.ndarray:
-        """Mask of the evaluations that carry information (status ok or crash)."""
-        return np.isin(np.asarray(self.status), VALID)
-
-    @property
-    def crashed(self) -> np.ndarray:
-        """Mask of the crashes."""
-        return np.asarray(self.status) == CRASH
-
-    @property
-    def response(self) -> np.ndarray:
-        """What the levels compare with thresholds: g, +inf for a crash, NaN for an error."""
-        return np.where(self.crashed, math.inf, np.where(self.ok, self.g, np.nan))
-
-
-@dataclass(frozen=True)
-class Sample:
-    """One input of an evaluation: standard-normal ``u`` (theta = u.reshape(-1, 3)) or a seed."""
-
-    u: np.ndarray | None = None
-    seed: int | None = None
-
-
-class LimitState(Protocol):
-    """Batch limit state: evaluates all rows of ``u`` (shape (n, d)) together."""
-
-    def __call__(self, u: np.ndarray, on_result: OnResult | None = None) -> Batch: ...
-
-
-class Evaluator:
-    """Evaluates samples, streaming each outcome; a :class:`LimitState` over rows of ``u``."""
-
-    def map(self, samples: list[Sample], on_result: OnResult | None = None) -> list[Outcome]:
-        raise NotImplementedError
-
-    def __call__(self, u: np.ndarray, on_result: OnResult | None = None) -> Batch:
-        return Batch.of(self.map([Sample(u=row) for row in u], on_result))
-
-
-def complete(outcomes: list[Outcome | None]) -> list[Outcome]:
-    """The outcomes of a batch, every one present (a lost evaluation is a bug, not a gap)."""
-    missing = [i for i, o in enumerate(outcomes) if o is None]
-    if missing:
-        raise RuntimeError(f"evaluations {missing} of the batch returned no outcome")
-    return [o for o in outcomes if o is not None]
-
-
-def outcome_of(value: float) -> Outcome:
-    """A plain value's outcome; a non-finite value is an error."""
-    value = float(value)
-    if math.isfinite(value):
-        return Outcome(value)
-    return Outcome(math.nan, ERROR, f"non-finite g: {value}")
-
-
-class Vectorised(Evaluator):
-    """An :class:`Evaluator` from a vectorised ``g(u) -> (n,)``, in this process."""
-
-    def __init__(self, fn: Callable[[np.ndarray], np.ndarray]) -> None:
-        self.fn = fn
-
-    def map(self, samples: list[Sample], on_result: OnResult | None = None) -> list[Outcome]:
-        if not samples:
-            return []
-        return self._outcomes(np.stack([np.asarray(s.u, dtype=float) for s in samples]),
-                              on_result)
-
-    def __call__(self, u: np.ndarray, on_result: OnResult | None = None) -> Batch:
-        return Batch.of(self._outcomes(u, on_result))
-
-    def _outcomes(self, u: np.ndarray, on_result: OnResult | None) -> list[Outcome]:
-        outcomes = [outcome_of(v) for v in np.asarray(self.fn(u), dtype=float).reshape(len(u))]
-        if on_result is not None:
-            for i, outcome in enumerate(outcomes):
-                on_result(i, outcome)
-        return outcomes
 
 
 @dataclass
@@ -462,7 +348,7 @@ def subset_simulation(limit_state: LimitState, dimension: int, threshold: float,
 
     All random numbers come from ``numpy.random.default_rng(seed)`` in a fixed
     order, so a run is reproduced exactly from its seed and its evaluations
-    (which is what :mod:`kiteguard.analysis.study` relies on to resume).
+    (which is what :mod:`kiteguard.analysis.generation.subset_study` relies on to resume).
     """
     n_chains = round(n_per_level * p_s)
     if n_chains < 1 or n_per_level % n_chains or not 0.0 < p_s < 1.0:

@@ -1,7 +1,7 @@
 """Benchmark limit states with exact or published failure probabilities.
 
 All are functions of iid standard-normal ``u`` of shape (n, d), vectorised,
-in the convention of :mod:`kiteguard.analysis.subset`: failure when the
+in the convention of :mod:`kiteguard.analysis.generation.subset`: failure when the
 response ``g(u) >= threshold``. Problems published as ``G(u) <= 0`` use
 ``g = -G`` and threshold 0. ``scipy.stats`` and ``scipy.integrate`` are imported
 where a p_f needs them: at module level they would double every worker's start-up.
@@ -10,12 +10,15 @@ where a p_f needs them: at module level they would double every worker's start-u
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.special import gammaincc, log_ndtr, ndtr
+
+from ..runs.outcomes import Outcome, Sample, outcome_of
 
 SQRT2 = math.sqrt(2.0)
 
@@ -149,3 +152,27 @@ def make_problem(name: str, **params: Any) -> Problem:
     if name not in PROBLEMS:
         raise ValueError(f"unknown problem {name!r}; one of {sorted(PROBLEMS)}")
     return PROBLEMS[name](**params)
+
+
+@dataclass(frozen=True)
+class AnalyticModel:
+    """One of these problems, as a per-sample model for the executors.
+
+    ``delay_s`` makes every evaluation take that much longer (a stand-in for an
+    expensive simulation in tests and benchmarks of the runner).
+    """
+
+    problem: str
+    params: tuple[tuple[str, Any], ...] = ()
+    delay_s: float = 0.0
+
+    def build(self) -> Callable[[Sample], Outcome]:
+        """The problem's vectorised g applied to one sample."""
+        fn = make_problem(self.problem, **dict(self.params)).g
+
+        def evaluate(sample: Sample) -> Outcome:
+            if self.delay_s:
+                time.sleep(self.delay_s)
+            return outcome_of(fn(np.asarray(sample.u, dtype=float)[None, :])[0])
+
+        return evaluate

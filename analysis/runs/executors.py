@@ -1,7 +1,7 @@
 """Models and the executors that evaluate them in sandboxes: local processes or Dask workers.
 
 A *model* is a small picklable, hashable spec that a sandbox
-(:mod:`kiteguard.analysis.sandbox`) turns once into a per-sample function
+(:mod:`kiteguard.analysis.runs.sandbox`) turns once into a per-sample function
 ``Sample -> Outcome`` and keeps: for the AWE system that is one
 :class:`~kiteguard.orchestrator.master.System`, built once per sandbox (a
 pythonfmu FMU can be instantiated only once per process) and reused for every
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
@@ -38,17 +37,7 @@ import numpy as np
 from kiteguard.orchestrator.upset import Upset
 
 from . import rundata, sandbox
-from .subset import (
-    CRASH,
-    ERROR,
-    OK,
-    Evaluator,
-    OnResult,
-    Outcome,
-    Sample,
-    complete,
-    outcome_of,
-)
+from .outcomes import CRASH, ERROR, OK, Evaluator, OnResult, Outcome, Sample, complete, outcome_of
 
 KEEP_CSV = ("none", "failures", "all")
 WARM_UP_S = 1.0  # s simulated when a sandbox builds a scenario model
@@ -70,7 +59,7 @@ class AWEModel:
     ``u.reshape(-1, 3)`` (10 Hz samples of eta_u, eta_v, eta_w); or it gives a
     ``seed``. With ``keep_csv`` "all" every run, with "failures" every run that
     is not ok or reaches ``threshold``, writes its kept signals (``signals``,
-    None: :data:`~kiteguard.analysis.rundata.KEPT_SIGNALS`) to ``csv_dir`` as
+    None: :data:`~kiteguard.analysis.runs.rundata.KEPT_SIGNALS`) to ``csv_dir`` as
     :func:`csv_name` (the folder must be reachable from every worker); the outcome
     names it relative to the folder above ``csv_dir`` (the study directory).
     """
@@ -150,32 +139,6 @@ def csv_name(sample: Sample) -> str:
         return f"seed{sample.seed}.csv.gz"
     data = np.ascontiguousarray(sample.u, dtype=np.float64).tobytes()
     return hashlib.sha256(data).hexdigest()[:16] + ".csv.gz"
-
-
-@dataclass(frozen=True)
-class AnalyticModel:
-    """One of :mod:`kiteguard.analysis.limit_states`, as a per-sample model.
-
-    ``delay_s`` makes every evaluation take that much longer (a stand-in for an
-    expensive simulation in tests and benchmarks of the runner).
-    """
-
-    problem: str
-    params: tuple[tuple[str, Any], ...] = ()
-    delay_s: float = 0.0
-
-    def build(self) -> Callable[[Sample], Outcome]:
-        """The problem's vectorised g applied to one sample."""
-        from .limit_states import make_problem
-
-        fn = make_problem(self.problem, **dict(self.params)).g
-
-        def evaluate(sample: Sample) -> Outcome:
-            if self.delay_s:
-                time.sleep(self.delay_s)
-            return outcome_of(fn(np.asarray(sample.u, dtype=float)[None, :])[0])
-
-        return evaluate
 
 
 class LocalExecutor(Evaluator):

@@ -4,7 +4,7 @@ Reads a detection table and writes, beside the paper's figures (Table up_det_p,
 Figs. fp_fn_curve and loss_over_downtime), ``ranking.json``, ``ranking.md``,
 ``fp_fn_curve.png`` and ``loss_over_downtime.png``:
 
-    python -m kiteguard.analysis.ranking DIR/detection.json --out DIR [--measured]
+    python -m kiteguard.analysis.avoidance.ranking DIR/detection.json --out DIR [--measured]
         [--p-f 2e-7] [--p-em 400] [--p-pc 3900] [--t-pc 150] [--e-misc 0] [--max-days 90]
 
 Detection table: ``kiteguard evaluate``'s ``detection.json`` (its rows are under
@@ -425,7 +425,7 @@ def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m kiteguard.analysis.ranking TABLE.json --out DIR [loss parameters]``."""
+    """``python -m kiteguard.analysis.avoidance.ranking TABLE.json --out DIR [loss parameters]``."""
     default = LossParameters()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("table", type=Path,

@@ -8,7 +8,7 @@ Two parts of ``report.html`` (:mod:`.study_report`), from finished stage folders
   and at random nominal traction samples with the separating line (paper Figs.
   va_over_alpha_upset / _noupset);
 - :func:`case_traces_section` reads the case stage's two flights around the trigger
-  (``case/case_traces.json``, :data:`.case_figure.TRACES`): the winch acceleration
+  (``case/case_traces.json``, :data:`..avoidance.case_figure.TRACES`): the winch acceleration
   (Figs. w_acc_without_pred / w_acc_with_pred), the reel speed (w_v_ro_*) and the wind
   speed along the mean wind direction around the trigger (v_w_x_rupture_zoom*).
 
@@ -31,7 +31,7 @@ from kiteguard.fmus.common.vehicle import REEL_ACCEL_LIMIT
 from kiteguard.fmus.monitor.svm import wind_w
 from kiteguard.orchestrator.upset import Upset
 
-from .case_figure import FLAG, TRACES, read_traces, trigger_times
+from ..avoidance.case_figure import FLAG, TRACES, read_traces, trigger_times
 from .mechanism import (
     ACCEL,
     AT_LIMIT,

@@ -15,7 +15,7 @@ network) of every stage of the paper's steps A -> B -> C that the study director
   ``ranking_measured/``), the case figure and the case's winch acceleration, reel speed
   and wind around the trigger (``case/``).
 
-Beside ours, the paper's numbers (:mod:`.paper_reference`, :data:`.tradeoff.PAPER`),
+Beside ours, the paper's numbers (:mod:`..avoidance.paper_reference`, :data:`.tradeoff.PAPER`),
 each difference explained in one sentence computed from the data. A stage whose folder
 is missing (still running, or not part of the pipeline) reads "not run yet".
 """
@@ -39,8 +39,8 @@ from matplotlib.figure import Figure
 
 from kiteguard.orchestrator.upset import Upset
 
-from . import paper_reference as paper
-from .ranking import check_rows, confidence_interval, load_table
+from ..avoidance import paper_reference as paper
+from ..avoidance.ranking import check_rows, confidence_interval, load_table
 from .tradeoff import PAPER as PAPER_OMEGA
 from .tradeoff import REFERENCE_OMEGA, omega_of
 

@@ -2,7 +2,7 @@
 
 A simulation that hangs (a component that never returns from ``fmi2DoStep``)
 cannot be interrupted inside its own process. So every evaluation runs in a
-*sandbox*: a child process (``python -m kiteguard.analysis.sandbox``) that
+*sandbox*: a child process (``python -m kiteguard.analysis.runs.sandbox``) that
 builds the model once (for the AWE system one
 :class:`~kiteguard.orchestrator.master.System`, loaded once and reset per run)
 and answers one request at a time. The parent waits at most the wall-time
@@ -14,7 +14,7 @@ both run the same code in the same kind of process and agree bit for bit.
 Protocol, over two pipes (not stdin/stdout, which FMUs may write to):
 length-prefixed pickles. The parent sends the model; the child builds it and
 answers ``None`` or the build error; then each request is a sample, each
-answer an :class:`~kiteguard.analysis.subset.Outcome`. The child exits when
+answer an :class:`~kiteguard.analysis.runs.outcomes.Outcome`. The child exits when
 its request pipe closes or its parent process is gone (checked twice a
 second), so a killed study leaves no process behind.
 """
@@ -35,7 +35,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from .subset import ERROR, TIMEOUT, Outcome
+from .outcomes import ERROR, TIMEOUT, Outcome
 
 BUILD_TIMEOUT = 900.0  # s: building a model (loading FMUs, compiling kernels) may take this long
 _HEADER = struct.Struct("!Q")
@@ -83,7 +83,8 @@ class Sandbox:
         to_child, from_parent = os.pipe()
         to_parent, from_child = os.pipe()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "kiteguard.analysis.sandbox", str(to_child), str(from_child)],
+            [sys.executable, "-m", "kiteguard.analysis.runs.sandbox", str(to_child),
+             str(from_child)],
             pass_fds=(to_child, from_child), stdin=subprocess.DEVNULL)
         os.close(to_child)
         os.close(from_child)

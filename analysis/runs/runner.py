@@ -23,7 +23,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from .subset import ERROR, TIMEOUT, VALID, Evaluator, OnResult, Outcome, Sample, complete
+from .outcomes import ERROR, TIMEOUT, VALID, Evaluator, OnResult, Outcome, Sample, complete
 
 RECORDS = "records.jsonl"
 SETTINGS = "settings.json"

@@ -9,7 +9,7 @@ maximum and the minimum acceleration limit with increasing frequency" before the
 assuming them.
 
 Per upset run (status ok, g at or above the study's threshold: the ruptures
-:func:`.evaluate.test_ruptures` replays), from its kept data (``--keep-csv failures``):
+:func:`..avoidance.evaluate.test_ruptures` replays), from its kept data (``--keep-csv failures``):
 
 - the upset: its first sample (the study's :class:`~kiteguard.orchestrator.upset.Upset`,
   the severity at or above the threshold, the record's own rule), the time in the
@@ -56,9 +56,9 @@ from kiteguard.fmus.common.vehicle import (
 from kiteguard.orchestrator.pumping_cycles import REACTION_SHIFT
 from kiteguard.orchestrator.upset import Upset
 
-from .runner import StudyError, write_json
-from .segmentation import read_csv, study_upset
-from .subset import OK
+from ..prediction.segmentation import read_csv, study_upset
+from ..runs.outcomes import OK
+from ..runs.runner import StudyError, write_json
 
 FORCE = "tether_winch.force_kite"
 ACCEL = "tether_winch.winch_acceleration"
@@ -68,7 +68,7 @@ ALPHA = "aircraft.alpha"
 MODE = "controller.flight_mode"
 COUNT = "controller.cycle_count"
 SIGNALS = (FORCE, ACCEL, REEL, AIRSPEED, ALPHA, MODE, COUNT)
-"""What a row is measured from (all in :data:`~kiteguard.analysis.rundata.KEPT_SIGNALS`)."""
+"""What a row is measured from (all in :data:`~kiteguard.analysis.runs.rundata.KEPT_SIGNALS`)."""
 
 WINDOW = 2.0  # s before the upset the precursors are measured over
 AT_LIMIT = 0.98  # |a| at or above this share of REEL_ACCEL_LIMIT is "at the limit"
@@ -185,9 +185,9 @@ def upset_records(folder: Path) -> list[dict[str, Any]]:
 def _fly_missing(study: Path, out: Path, missing: Sequence[int], workers: int | None,
                  scheduler: str | None, fmu_dir: str | None) -> dict[int, Path]:
     """Fly the upset runs ``missing`` again from their theta; their kept CSVs by id."""
-    from .evaluate import _fly, test_ruptures
-    from .executors import AWEModel
-    from .subset import Sample
+    from ..avoidance.evaluate import _fly, test_ruptures
+    from ..runs.executors import AWEModel
+    from ..runs.outcomes import Sample
 
     summary, ruptures = test_ruptures(study)
     problem = summary["problem"]
@@ -293,7 +293,7 @@ def find_evaluation(study: Path) -> Path | None:
 def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None) -> dict[str, Any]:
     """Per predictor of the evaluation, per rupture: its first alarm and lead time
     (upset minus alarm); ``available`` False with the reason when the inputs are missing."""
-    from .evaluate import Predictor
+    from ..avoidance.evaluate import Predictor
 
     if evaluation is None:
         return {"available": False, "reason": "no evaluation of this study (kiteguard "

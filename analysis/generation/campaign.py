@@ -2,7 +2,7 @@
 
 ``kiteguard mc SCENARIO --seeds N --out DIR`` runs the scenario once per seed
 (``first_seed`` .. ``first_seed + N - 1``) through the ensemble runner
-(:mod:`kiteguard.analysis.runner`: local sandboxes or Dask workers, a
+(:mod:`kiteguard.analysis.runs.runner`: local sandboxes or Dask workers, a
 per-run wall-time limit, one record per run in ``DIR/records.jsonl`` as it
 completes; ``--resume`` continues with the seeds not yet recorded, same
 settings required). ``DIR/campaign.json`` holds :func:`statistics` of all
@@ -26,9 +26,9 @@ import numpy as np
 
 from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE
 
-from . import ccdf
-from .executors import AWEModel
-from .runner import (
+from ..runs.executors import AWEModel
+from ..runs.outcomes import CRASH, ERROR, TIMEOUT, Batch, Sample
+from ..runs.runner import (
     CSV_DIR,
     MAX_ERROR_FRACTION,
     Journal,
@@ -40,7 +40,8 @@ from .runner import (
     warn_errors,
     write_json,
 )
-from .subset import CRASH, ERROR, TIMEOUT, Batch, MonteCarloResult, Sample, monte_carlo_result
+from . import ccdf
+from .subset import MonteCarloResult, monte_carlo_result
 
 THRESHOLD_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
 """The paper's margins q of the threshold predictors F_t > F_t,set (1 + q)."""

@@ -3,7 +3,7 @@
 One subset-simulation study measures the probability of exceeding every
 intermediate threshold, not only the last one: level j's samples, which are
 conditional on the previous threshold, give P(g >= x) for x up to the next
-(:func:`kiteguard.analysis.subset.ccdf_points`). So one study answers "how
+(:func:`kiteguard.analysis.generation.subset.ccdf_points`). So one study answers "how
 likely is a peak at or above x" for every x up to its last level. A crash
 counts as exceeding every x.
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .runner import write_json
+from ..runs.runner import write_json
 
 
 def write(out: Path, points: list[dict[str, float]], threshold: float, title: str) -> None:

@@ -8,7 +8,7 @@ mean power of its pumping cycles) at the same omega_0r, read from the studies' o
 settings. Gains and probability ratios are taken against the reference omega_0r of each
 profile (0.05 rad/s, the paper's).
 
-    python -m kiteguard.analysis.tradeoff --out DIR PROFILE=SS_DIR:MC_DIR [...]
+    python -m kiteguard.analysis.reports.tradeoff --out DIR PROFILE=SS_DIR:MC_DIR [...]
 
 writes ``DIR/tradeoff.json``, ``DIR/tradeoff.md`` and ``DIR/tradeoff.png``.
 """

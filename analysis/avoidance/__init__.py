@@ -1,0 +1,1 @@
+"""Step C, upset avoidance: predictors flown in the loop, the loss model, the ranking."""

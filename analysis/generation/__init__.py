@@ -1,0 +1,1 @@
+"""Step A, upset generation: subset simulation, Monte Carlo campaigns and their CCDFs."""

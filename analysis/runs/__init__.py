@@ -1,0 +1,1 @@
+"""The study machinery: samples, outcomes, executors, sandboxes and the journal."""
