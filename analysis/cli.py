@@ -1,5 +1,5 @@
 """The ``kiteguard`` command line: build, check, run, export-ssp, ss, mc, train, evaluate,
-mechanism, study, report.
+mechanism, ranking, case-figure, tradeoff, study, report.
 
 It sits above both the master (:mod:`kiteguard.orchestrator`) and the analysis, so
 neither imports the other's front end: one table of handlers, one mapping from the
@@ -12,11 +12,14 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
+from dataclasses import fields
 from pathlib import Path
 
 from kiteguard.orchestrator.errors import ScenarioError
+from kiteguard.orchestrator.scenario import EXECUTIONS
 
 from .generation.subset import DEFAULT_PROPOSAL, PROPOSALS, TooManyErrors
+from .runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from .runs.executors import KEEP_CSV
 from .runs.rundata import KEPT_SIGNALS
 from .runs.runner import MAX_ERROR_FRACTION, StudyError
@@ -32,7 +35,7 @@ def _fmu_dir_arg(p: argparse.ArgumentParser) -> None:
 
 def _execution_arg(p: argparse.ArgumentParser, default: str | None) -> None:
     shown = default or "the scenario's execution key, else fmu"
-    p.add_argument("--execution", choices=("fmu", "in_process"), default=default,
+    p.add_argument("--execution", choices=EXECUTIONS, default=default,
                    help="how the built-in components run: as FMUs through FMI, or as their "
                         f"plain models in this process (default: {shown})")
 
@@ -47,27 +50,36 @@ def _signals(text: str) -> list[str]:
     return [s.strip() for s in text.split(",") if s.strip()]
 
 
-def _where_args_only(p: argparse.ArgumentParser, default_workers: str) -> None:
-    """--workers or --scheduler: where the runs go."""
+def _execution_args(p: argparse.ArgumentParser, resume: bool = True) -> None:
+    """The :class:`ExecutionOptions` of a study command, with their one set of defaults
+    (``resume`` False: the command always continues what it finds)."""
+    default = DEFAULT_EXECUTION
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None,
-                       help=f"local worker processes (default: {default_workers})")
-    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="Dask scheduler address, e.g. tcp://host:8786")
-
-
-def _where_args(p: argparse.ArgumentParser, default_workers: str) -> None:
-    """--workers or --scheduler, and --resume: where the runs go, and continuing a study."""
-    _where_args_only(p, default_workers)
-    p.add_argument("--resume", action="store_true",
-                   help="continue the study in --out without re-running recorded evaluations")
-
-
-def _runner_args(p: argparse.ArgumentParser, default_workers: str) -> None:
-    _where_args(p, default_workers)
-    p.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+    where.add_argument("--workers", type=int, default=default.workers,
+                       help="local worker processes (default: "
+                            f"{default.workers or 'all cores'})")
+    where.add_argument("--scheduler", default=default.scheduler, metavar="ADDRESS",
+                       help="Dask scheduler address, e.g. tcp://host:8786 (default: "
+                            f"{default.scheduler or 'local workers'})")
+    p.add_argument("--timeout", type=float, default=default.timeout, metavar="SECONDS",
                    help="wall-time limit of one run: a run that takes longer is killed and "
-                        "recorded as a time-out (default: none)")
+                        f"recorded as a time-out (default: {default.timeout or 'none'})")
+    if resume:
+        p.add_argument("--resume", action="store_true", default=default.resume,
+                       help="continue the study in --out without re-running recorded "
+                            "evaluations")
+    _execution_arg(p, default.execution)
+
+
+def _execution(args: argparse.Namespace) -> ExecutionOptions:
+    """The execution options a study command was given."""
+    given = vars(args)
+    return ExecutionOptions(**{f.name: given[f.name] for f in fields(ExecutionOptions)
+                               if f.name in given})
+
+
+def _runner_args(p: argparse.ArgumentParser) -> None:
+    _execution_args(p)
     p.add_argument("--keep-csv", choices=KEEP_CSV, default="none",
                    help="which runs keep their data in DIR/csv as .csv.gz (default none; "
                         "failures: every run that is not ok or reaches the threshold; step B "
@@ -93,10 +105,11 @@ def add_ss(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                                    "'upset' sets signal, above/below and a hold time 'for'; a "
                                    "crash is a failure of its own kind); a file with a "
                                    "'problem:' key is an analytic reference problem (see "
-                                   "scenarios/ss_linear.yaml).")
+                                   "scenarios/ss_linear.yaml), evaluated in this process "
+                                   "unless --workers or --scheduler is given.")
     p.add_argument("file", help="scenario or analytic problem YAML, or a built-in scenario")
     p.add_argument("--out", required=True, help="study directory")
-    _runner_args(p, "all cores for a scenario, in-process for a problem")
+    _runner_args(p)
     p.add_argument("--seed", type=int, default=None, help="seed of the study (default: file or 0)")
     p.add_argument("--n-per-level", type=int, default=None,
                    help="samples per level (default: file or 1000)")
@@ -127,8 +140,78 @@ def add_mc(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="campaign directory")
     p.add_argument("--seeds", type=int, default=20, help="number of seeds (default 20)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
-    _runner_args(p, "2")
+    _runner_args(p)
     return p
+
+
+def _add_ranking(sub: argparse._SubParsersAction) -> None:
+    from .avoidance.loss import LossParameters
+
+    default = LossParameters()  # the paper's Table param_ranges
+    p = sub.add_parser("ranking", help="rank predictors by misses, false alarms and loss (step C)",
+                       description="Rank the predictors of a detection table by their misses, "
+                                   "false alarms and loss rate beside the paper's (Table "
+                                   "up_det_p, Figs. fp_fn_curve and loss_over_downtime); write "
+                                   "DIR/ranking.json, ranking.md, fp_fn_curve.png and "
+                                   "loss_over_downtime.png.")
+    p.add_argument("table", type=Path,
+                   help="detection table: evaluate's detection.json or a JSON list of rows")
+    p.add_argument("--out", type=Path, required=True, help="folder to write into")
+    p.add_argument("--measured", action="store_true",
+                   help="p_f of the test study and each predictor's measured P_em (where it "
+                        "has false alarms) instead of --p-f and --p-em")
+    p.add_argument("--p-f", type=float, default=default.p_f,
+                   help=f"rupture probability per cycle (default: the paper's {default.p_f:g})")
+    p.add_argument("--p-em", type=float, default=default.P_em,
+                   help="power lost over a cycle with a false alarm, W (default: the paper's "
+                        f"{default.P_em:g})")
+    p.add_argument("--p-pc", type=float, default=default.P_pc,
+                   help=f"mean pumping-cycle power, W (default: the paper's {default.P_pc:g})")
+    p.add_argument("--t-pc", type=float, default=default.t_pc,
+                   help="mean pumping-cycle duration, s (default: the paper's "
+                        f"{default.t_pc:g})")
+    p.add_argument("--e-misc", type=float, default=default.E_misc,
+                   help=f"further cost of a miss, J (default: the paper's {default.E_misc:g})")
+    p.add_argument("--max-days", type=float, default=90.0,
+                   help="end of the downtime axis, d (default 90)")
+
+
+def _add_case_figure(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("case-figure", help="one rupture flown with and without avoidance",
+                       description="Replay a rupture theta of TEST_STUDY twice, without a "
+                                   "predictor and with SPEC in the loop, and draw the paper's "
+                                   "case figure (3-D path, F_t, alpha, roll and pitch to the "
+                                   "tangential plane, reel speed) into FIG.png; the flights' "
+                                   "signals around the trigger go to case_traces.json beside "
+                                   "it.")
+    p.add_argument("test_study", type=Path, help="folder of a finished 'kiteguard ss' study")
+    p.add_argument("--predictor", required=True, metavar="SPEC",
+                   help="none, threshold:Q, extrapolated:Q:T or svm:MODEL_DIR")
+    p.add_argument("--id", type=int, default=None,
+                   help="record id of the rupture (default: the first rupture)")
+    p.add_argument("--out", type=Path, required=True, metavar="FIG.png", help="PNG file")
+
+
+def _profile_point(text: str) -> tuple[str, Path, Path]:
+    """``PROFILE=SS_DIR:MC_DIR`` as (profile, subset-simulation folder, campaign folder)."""
+    profile, _, dirs = text.partition("=")
+    ss_dir, _, mc_dir = dirs.partition(":")
+    if not (profile and ss_dir and mc_dir):
+        raise argparse.ArgumentTypeError(f"{text!r} names no SS_DIR:MC_DIR pair after its '='")
+    return profile, Path(ss_dir), Path(mc_dir)
+
+
+def _add_tradeoff(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("tradeoff", help="power against reliability over omega_0r",
+                       description="Power against reliability over the path-rotation "
+                                   "bandwidth omega_0r (the paper's Fig. "
+                                   "power_gain_over_reliab_loss): each point is a subset "
+                                   "simulation and a Monte Carlo campaign at one omega_0r; "
+                                   "writes DIR/tradeoff.json, tradeoff.md and tradeoff.png.")
+    p.add_argument("--out", type=Path, required=True, help="folder for the table and figure")
+    p.add_argument("points", nargs="+", type=_profile_point, metavar="PROFILE=SS_DIR:MC_DIR",
+                   help="a profile's 'kiteguard ss' and 'kiteguard mc' folders at one "
+                        "omega_0r (repeatable)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -203,7 +286,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="nominal cycles flown for the false alarms (default 200; the paper 2e4)")
     p.add_argument("--first-seed", type=int, default=1_000_000,
                    help="first seed of the nominal cycles (default 1000000)")
-    _where_args(p, "all cores")
+    _execution_args(p)
     _fmu_dir_arg(p)
 
     p = sub.add_parser("mechanism", help="the rupture mechanism of a study's upset runs",
@@ -231,7 +314,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="fly the upset runs whose data were not kept, or were kept without "
                         "a signal the mechanism reads, again from their theta (bit for bit "
                         "the study's runs) and keep them in OUT/mechanism_runs")
-    _where_args_only(p, "all cores")
+    _execution_args(p, resume=False)
     _fmu_dir_arg(p)
 
     p = sub.add_parser("study", help="a whole study from one pipeline file: steps A, B, C and "
@@ -247,7 +330,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scale", default="paper",
                    help="paper (the sizes as written) or a scale the file lists, e.g. smoke")
     p.add_argument("--no-report", action="store_true", help="skip DIR/report.html")
-    _where_args_only(p, "all cores")
+    _execution_args(p, resume=False)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a pipeline key, e.g. --set false_alarms.cycles=2000")
     _fmu_dir_arg(p)
@@ -282,7 +365,9 @@ def _parser() -> argparse.ArgumentParser:
         p = add(sub)
         _set_arg(p)
         _fmu_dir_arg(p)
-        _execution_arg(p, "in_process")
+    _add_ranking(sub)
+    _add_case_figure(sub)
+    _add_tradeoff(sub)
     return parser
 
 
@@ -339,25 +424,40 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .prediction.train import main_train
+    from .prediction.train import study_segmentation, train_study
 
-    return main_train(args.study_dir, args.out, args.components, args.jobs, args.window,
-                      args.window_shift, args.reaction_shift, args.upset_signal,
-                      args.upset_limit)
+    seg = study_segmentation(args.study_dir, args.window, args.window_shift,
+                             args.reaction_shift, args.upset_signal, args.upset_limit)
+    print(f"labels: upset where {seg.upset.describe()}; windows of "
+          f"{seg.window:g} s every {seg.window_shift:g} s, reaction shift "
+          f"{seg.reaction_shift:g} s")
+    result = train_study([args.study_dir], args.out, seg, n_components=args.components,
+                         n_jobs=args.jobs, progress=True)
+    training = result.model.header["training"]
+    counts = training["n_windows"]
+    print(f"windows: {counts['upset']} upset, {counts['nominal']} nominal "
+          f"from {training['n_csv']} runs")
+    for i, step in enumerate(result.selection.history, 1):
+        print(f"{i:3d}  {step.feature:32s}  CV MCC {step.mcc:.4f}")
+    (tp, fn), (fp, tn) = result.confusion
+    print(f"hold-out ({len(result.holdout)} windows): upset predicted {tp} / missed {fn}, "
+          f"nominal flagged {fp} / passed {tn}, MCC {training['holdout']['mcc']:.4f}")
+    print(f"model: {result.path}")
+    for path in result.report.values():
+        print(f"report: {path}")
+    return 0
 
 
 def _ss(args: argparse.Namespace) -> int:
     from .generation.subset_study import run_file
 
     try:
-        summary = run_file(Path(args.file), Path(args.out), args.workers, args.scheduler,
-                           args.resume, args.seed, args.n_per_level, args.threshold,
-                           args.overrides, args.fmu_dir, progress=True,
-                           keep_csv=args.keep_csv, signals=args.signals, timeout=args.timeout,
+        summary = run_file(Path(args.file), Path(args.out), _execution(args), args.seed,
+                           args.n_per_level, args.threshold, args.overrides, args.fmu_dir,
+                           progress=True, keep_csv=args.keep_csv, signals=args.signals,
                            proposal=args.proposal, max_levels=args.max_levels,
                            adapt_every=args.adapt_every,
-                           max_error_fraction=args.max_error_fraction,
-                           execution=args.execution)
+                           max_error_fraction=args.max_error_fraction)
     except TooManyErrors as exc:
         print(f"error: {exc}: the study cannot go on (see the records' errors in "
               f"{args.out}/records.jsonl)", file=sys.stderr)
@@ -370,11 +470,9 @@ def _mc(args: argparse.Namespace) -> int:
     from .generation.campaign import run_campaign
 
     stats = run_campaign(args.scenario, Path(args.out), args.seeds, args.first_seed,
-                         args.workers or (None if args.scheduler else 2), args.overrides,
-                         str(args.fmu_dir) if args.fmu_dir else None, progress=True,
-                         resume=args.resume, scheduler=args.scheduler, keep_csv=args.keep_csv,
-                         signals=args.signals, timeout=args.timeout,
-                         max_error_fraction=args.max_error_fraction, execution=args.execution)
+                         args.overrides, str(args.fmu_dir) if args.fmu_dir else None,
+                         progress=True, options=_execution(args), keep_csv=args.keep_csv,
+                         signals=args.signals, max_error_fraction=args.max_error_fraction)
     print(json.dumps(stats, indent=1))
     return 1 if stats["errors"]["over_limit"] else 0
 
@@ -384,8 +482,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     specs = args.predictor or [f"threshold:{q}" for q in PAPER_MARGINS]
     rows = evaluate(args.test_study, args.out, specs, args.fp_seeds, args.first_seed,
-                    args.workers, args.scheduler, args.resume,
-                    str(args.fmu_dir) if args.fmu_dir else None, progress=True)
+                    _execution(args), str(args.fmu_dir) if args.fmu_dir else None,
+                    progress=True)
     print(markdown(rows), end="")
     print(f"written: {args.out / 'detection.json'}, {args.out / 'detection.md'}")
     return 0
@@ -396,18 +494,50 @@ def _mechanism(args: argparse.Namespace) -> int:
 
     out = args.out or args.study
     result = run_mechanism(args.study, out, args.evaluation, args.nominal, args.fly,
-                           args.nominal_samples or N_NOMINAL, args.seed, args.workers,
-                           args.scheduler, str(args.fmu_dir) if args.fmu_dir else None)
+                           args.nominal_samples or N_NOMINAL, args.seed, _execution(args),
+                           str(args.fmu_dir) if args.fmu_dir else None)
     print(markdown(result), end="")
     print(f"written: {out / MECHANISM_JSON}, {out / MECHANISM_MD}")
+    return 0
+
+
+def _ranking(args: argparse.Namespace) -> int:
+    from .avoidance.loss import LossParameters
+    from .avoidance.ranking import ranking_inputs, write
+
+    given = LossParameters(p_f=args.p_f, P_em=args.p_em, P_pc=args.p_pc, t_pc=args.t_pc,
+                           E_misc=args.e_misc)
+    rows, params = ranking_inputs(args.table, given, args.measured)
+    for path in write(rows, args.out, params, args.max_days, args.measured).values():
+        print(path)
+    return 0
+
+
+def _case_figure(args: argparse.Namespace) -> int:
+    from .avoidance.case_figure import FORCE, draw, fly_case, write_traces
+
+    case = fly_case(args.test_study, args.predictor, args.id)
+    print(draw(case, args.out))
+    for path in write_traces(case, args.out.parent):
+        print(path)
+    print(json.dumps({"id": case["id"],
+                      "peak_without_N": float(case["without"].signal(FORCE).max()),
+                      "peak_with_N": float(case["with"].signal(FORCE).max())}))
+    return 0
+
+
+def _tradeoff(args: argparse.Namespace) -> int:
+    from .reports.tradeoff import point, write
+
+    print(write([point(*given) for given in args.points], args.out))
     return 0
 
 
 def _study(args: argparse.Namespace) -> int:
     from .pipeline import run_pipeline
 
-    path = run_pipeline(args.pipeline, args.out, args.scale, args.overrides, args.workers,
-                        args.scheduler, str(args.fmu_dir) if args.fmu_dir else None,
+    path = run_pipeline(args.pipeline, args.out, args.scale, args.overrides, _execution(args),
+                        str(args.fmu_dir) if args.fmu_dir else None,
                         report=not args.no_report,
                         command=" ".join(["kiteguard", *sys.argv[1:]]))
     print(f"written: {path}")
@@ -417,7 +547,8 @@ def _study(args: argparse.Namespace) -> int:
 HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
     "build": _build, "check": _check, "run": _run, "export-ssp": _export_ssp,
     "report": _report, "train": _train, "ss": _ss, "mc": _mc, "evaluate": _evaluate,
-    "mechanism": _mechanism, "study": _study,
+    "mechanism": _mechanism, "ranking": _ranking, "case-figure": _case_figure,
+    "tradeoff": _tradeoff, "study": _study,
 }
 
 

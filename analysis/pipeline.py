@@ -40,7 +40,7 @@ import platform
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,7 @@ from kiteguard.fmus.common.vehicle import ALPHA_MAX, REEL_SPEED_MAX
 from kiteguard.orchestrator.errors import Problem, ScenarioError
 from kiteguard.orchestrator.upset import Upset
 
+from .runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from .runs.runner import StudyError, write_json
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "pipeline.schema.json"
@@ -202,11 +203,11 @@ class Stage:
 class Pipeline:
     """The stages of one resolved pipeline, run into ``out``."""
 
-    def __init__(self, settings: dict[str, Any], out: Path, workers: int | None = None,
-                 scheduler: str | None = None, fmu_dir: str | None = None,
+    def __init__(self, settings: dict[str, Any], out: Path,
+                 options: ExecutionOptions = DEFAULT_EXECUTION, fmu_dir: str | None = None,
                  progress: bool = True) -> None:
         self.s, self.out = settings, Path(out)
-        self.where = {"workers": workers, "scheduler": scheduler}
+        self.options = replace(options, resume=True)  # every stage continues where it stopped
         self.fmu_dir, self.progress = fmu_dir, progress
         upset = json.dumps({k: v for k, v in settings["upset"].items() if k != "kind"})
         self.upset_override = f"upset={upset}"
@@ -253,10 +254,10 @@ class Pipeline:
     def _subset(self, folder: Path, sizes: dict[str, Any], omega: float, keep: str) -> None:
         from .generation.subset_study import run_file
 
-        run_file(Path(self.s["scenario"]), folder, resume=True, seed=sizes["seed"],
+        run_file(Path(self.s["scenario"]), folder, self.options, seed=sizes["seed"],
                  n_per_level=sizes["n_per_level"], max_levels=sizes["max_levels"],
                  overrides=self.scenario_overrides(omega), fmu_dir=self.fmu_dir,
-                 progress=self.progress, keep_csv=keep, **self.where)
+                 progress=self.progress, keep_csv=keep)
 
     def _power(self, folder: Path, omega: float) -> None:
         from .generation.campaign import run_campaign
@@ -265,7 +266,7 @@ class Pipeline:
         run_campaign(p["scenario"], folder, p["seeds"], p["first_seed"],
                      overrides=[*p["overrides"], self.upset_override, f"{OMEGA_KEY}={omega!r}",
                                 f"stop_time={float(p['stop_time'])!r}"],
-                     fmu_dir=self.fmu_dir, progress=self.progress, resume=True, **self.where)
+                     fmu_dir=self.fmu_dir, progress=self.progress, options=self.options)
 
     def _train(self, folder: Path) -> None:
         from .prediction.segmentation import Segmentation, study_upset
@@ -296,8 +297,8 @@ class Pipeline:
         fa = self.s["false_alarms"]
         evaluate(self.out / "test_ss", folder, [self.spec(p) for p in self.s["predictors"]],
                  fp_seeds=fa["cycles"],
-                 first_seed=fa["first_seed"], resume=True, fmu_dir=self.fmu_dir,
-                 progress=self.progress, **self.where)
+                 first_seed=fa["first_seed"], options=self.options, fmu_dir=self.fmu_dir,
+                 progress=self.progress)
 
     def _mechanism(self, folder: Path) -> None:
         """The mechanism of the test ruptures (the ones the evaluation replays, so the lead
@@ -306,7 +307,8 @@ class Pipeline:
         from .reports.mechanism import run_mechanism
 
         run_mechanism(self.out / "test_ss", folder, self.out / "evaluate",
-                      [self.out / "train_ss"], fly=True, fmu_dir=self.fmu_dir, **self.where)
+                      [self.out / "train_ss"], fly=True, options=self.options,
+                      fmu_dir=self.fmu_dir)
 
     def _ranking(self, folder: Path, measured: bool) -> None:
         from .avoidance.loss import LossParameters
@@ -389,9 +391,8 @@ def _records(journal: Path) -> list[dict[str, Any]]:
 
 
 def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
-                 overrides: Sequence[str] = (), workers: int | None = None,
-                 scheduler: str | None = None, fmu_dir: str | None = None,
-                 progress: bool = True, report: bool = True,
+                 overrides: Sequence[str] = (), options: ExecutionOptions = DEFAULT_EXECUTION,
+                 fmu_dir: str | None = None, progress: bool = True, report: bool = True,
                  command: str | None = None) -> Path:
     """Run (or continue) the pipeline of ``path`` into ``out``; return the report's path
     (or stages.json without ``report``)."""
@@ -411,7 +412,7 @@ def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
                             "versions": versions(), "machine": machine(),
                             "started": datetime.datetime.now(datetime.timezone.utc)
                             .isoformat(timespec="seconds")})
-    Pipeline(settings, out, workers, scheduler, fmu_dir, progress).run()
+    Pipeline(settings, out, options, fmu_dir, progress).run()
     if not report:
         return out / "stages.json"
     from .reports.study_report import write_report

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from kiteguard.analysis.generation.campaign import (
     statistics,
     threshold_predictors,
 )
+from kiteguard.analysis.runs.execution import ExecutionOptions
 from kiteguard.analysis.runs.runner import StudyError
 
 
@@ -76,8 +78,9 @@ def test_threshold_predictors_count_false_alarms_and_warnings() -> None:
 
 
 def test_campaign_records_every_seed_and_resumes(tmp_path: Path, fmu_dir: Path) -> None:
-    args = ("default", tmp_path, 2, 5, 1, ["stop_time=1.0"], str(fmu_dir))
-    stats = run_campaign(*args)
+    one = ExecutionOptions(workers=1)
+    args = ("default", tmp_path, 2, 5, ["stop_time=1.0"], str(fmu_dir))
+    stats = run_campaign(*args, options=one)
     records = [json.loads(line) for line in (tmp_path / "records.jsonl").read_text()
                .splitlines()]
     assert sorted(r["seed"] for r in records) == [5, 6] and stats["runs"] == 2
@@ -85,11 +88,12 @@ def test_campaign_records_every_seed_and_resumes(tmp_path: Path, fmu_dir: Path) 
     assert stats["probabilities"]["n_evaluations"] == 2
     # the same directory needs --resume; other settings are refused; a resume adds nothing
     with pytest.raises(StudyError, match="holds a study"):
-        run_campaign(*args)
+        run_campaign(*args, options=one)
+    resuming = replace(one, resume=True)
     with pytest.raises(StudyError, match="settings differ"):
-        run_campaign("default", tmp_path, 3, 5, 1, ["stop_time=1.0"], str(fmu_dir),
-                     resume=True)
-    again = run_campaign(*args, resume=True)
+        run_campaign("default", tmp_path, 3, 5, ["stop_time=1.0"], str(fmu_dir),
+                     options=resuming)
+    again = run_campaign(*args, options=resuming)
     assert again == stats
     assert len((tmp_path / "records.jsonl").read_text().splitlines()) == 2
     written = json.loads((tmp_path / "campaign.json").read_text())

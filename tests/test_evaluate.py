@@ -9,6 +9,7 @@ import pytest
 
 from kiteguard.analysis.avoidance.evaluate import evaluate, parse_predictor
 from kiteguard.analysis.cli import main
+from kiteguard.analysis.runs.execution import ExecutionOptions
 from kiteguard.analysis.runs.runner import StudyError
 
 THRESHOLD = 1760.0  # N at the aircraft: a few of 20 project cycles exceed it
@@ -28,7 +29,7 @@ def evaluated(test_study: Path, tmp_path_factory: pytest.TempPathFactory
               ) -> tuple[Path, list[dict]]:
     out = tmp_path_factory.mktemp("evaluation")
     rows = evaluate(test_study, out, ["threshold:0.0", "threshold:0.08"], fp_seeds=6,
-                    workers=2)
+                    options=ExecutionOptions(workers=2))
     return out, rows
 
 
@@ -92,11 +93,12 @@ def test_resume_runs_nothing_again_and_gives_the_same_table(
     out, rows = evaluated
     before = {p: p.read_bytes() for p in out.rglob("records.jsonl")}
     again = evaluate(test_study, out, ["threshold:0.0", "threshold:0.08"], fp_seeds=6,
-                     workers=2, resume=True)
+                     options=ExecutionOptions(workers=2, resume=True))
     assert again == rows
     assert {p: p.read_bytes() for p in out.rglob("records.jsonl")} == before
     with pytest.raises(StudyError, match="holds a study already"):
-        evaluate(test_study, out, ["threshold:0.0"], fp_seeds=6, workers=2)
+        evaluate(test_study, out, ["threshold:0.0"], fp_seeds=6,
+                 options=ExecutionOptions(workers=2))
 
 
 def test_attitude_to_the_tangential_plane_on_hand_made_poses() -> None:
@@ -128,3 +130,21 @@ def test_case_figure_of_a_test_rupture(test_study: Path, tmp_path: Path) -> None
     assert case["with"].signal("tether_winch.force_kite").max() < THRESHOLD  # avoided
     out = draw(case, tmp_path / "case.png")
     assert out.stat().st_size > 50_000
+
+
+@pytest.mark.slow
+def test_the_case_figure_command_draws_both_flights_and_prints_their_peaks(
+        test_study: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from kiteguard.analysis.avoidance.case_figure import FORCE, TRACES, fly_case
+
+    figure = tmp_path / "case" / "fig.png"
+    capsys.readouterr()
+    assert main(["case-figure", str(test_study), "--predictor", "threshold:0.0",
+                 "--out", str(figure)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[:2] == [str(figure), str(figure.parent / TRACES)]
+    assert figure.stat().st_size > 50_000
+    case = fly_case(test_study, "threshold:0.0")
+    assert json.loads(printed[2]) == {
+        "id": case["id"], "peak_without_N": float(case["without"].signal(FORCE).max()),
+        "peak_with_N": float(case["with"].signal(FORCE).max())}

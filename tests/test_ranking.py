@@ -11,6 +11,7 @@ import pytest
 from kiteguard.analysis.avoidance import paper_reference as paper
 from kiteguard.analysis.avoidance import ranking as rk
 from kiteguard.analysis.avoidance.loss import DAY, LossParameters, relative_loss
+from kiteguard.analysis.cli import main
 
 PAPER_ROWS = [r for r in paper.DETECTION if r["predictor"] != paper.NO_PREDICTOR]
 
@@ -101,7 +102,7 @@ def test_evaluate_s_detection_json_and_measured_inputs(tmp_path: Path,
                                                        capsys: pytest.CaptureFixture[str]) -> None:
     table = tmp_path / "detection.json"
     table.write_text(json.dumps(evaluate_output()))
-    assert rk.main([str(table), "--out", str(tmp_path / "out"), "--measured"]) == 0
+    assert main(["ranking", str(table), "--out", str(tmp_path / "out"), "--measured"]) == 0
     result = json.loads((tmp_path / "out" / "ranking.json").read_text())
     rows = by_name(result)
     assert list(rows) == ["none", "threshold+8%", "threshold+16%", "svm-model"]  # none kept
@@ -112,10 +113,10 @@ def test_evaluate_s_detection_json_and_measured_inputs(tmp_path: Path,
     assert rows["threshold+8%"]["relative_loss"][0] == pytest.approx(0.05 * 90.0 / 3900.0)
     assert rows["threshold+8%"]["pr_fp_ci"] == rk.confidence_interval(10, 200)
     capsys.readouterr()
-    with pytest.raises(SystemExit):  # a plain list has no measured p_f
-        table.write_text(json.dumps(evaluate_output()["predictors"]))
-        rk.main([str(table), "--out", str(tmp_path / "out"), "--measured"])
-    assert "p_f_test_study" in capsys.readouterr().err
+    table.write_text(json.dumps(evaluate_output()["predictors"]))  # a plain list: no measured p_f
+    assert main(["ranking", str(table), "--out", str(tmp_path / "out"), "--measured"]) == 2
+    assert capsys.readouterr().err == (f"error: {table} names no p_f_test_study: --measured "
+                                       "needs evaluate's detection.json\n")
 
 
 def test_bad_tables_are_refused() -> None:
@@ -133,8 +134,8 @@ def test_bad_tables_are_refused() -> None:
 def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     table = tmp_path / "detection.json"
     table.write_text(json.dumps(PAPER_ROWS))
-    assert rk.main([str(table), "--out", str(tmp_path / "out"), "--p-f", "1e-6",
-                    "--max-days", "10"]) == 0
+    assert main(["ranking", str(table), "--out", str(tmp_path / "out"), "--p-f", "1e-6",
+                 "--max-days", "10"]) == 0
     written = capsys.readouterr().out.split()
     assert sorted(Path(p).name for p in written) == [
         "fp_fn_curve.png", "loss_over_downtime.png", "ranking.json", "ranking.md"]
@@ -143,5 +144,6 @@ def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     none = by_name(result)[paper.NO_PREDICTOR]
     assert none["relative_loss"][0] > none["paper_row"]["relative_loss"][0]  # 5x the p_f
     table.write_text(json.dumps({"rows": PAPER_ROWS}))  # neither a list nor evaluate's
-    with pytest.raises(SystemExit):
-        rk.main([str(table), "--out", str(tmp_path / "out")])
+    assert main(["ranking", str(table), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"error: {table}: a detection table is evaluate's "
+                                       "detection.json or a JSON list of rows\n")

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from kiteguard.analysis.reports.tradeoff import main, omega_of, point, relative
+from kiteguard.analysis.cli import main
+from kiteguard.analysis.reports.tradeoff import omega_of, point, relative
 
 KEY = "components.controller.parameters.omega_0r"
 
@@ -46,7 +47,7 @@ def test_a_study_and_a_campaign_at_different_bandwidths_are_refused(tmp_path: Pa
 def test_the_command_writes_table_json_and_figure(tmp_path: Path) -> None:
     points = [f"paper={a}:{b}" for a, b in (_study(tmp_path, None, 0.1, 3000.0),
                                           _study(tmp_path, 0.075, 0.2, 3150.0))]
-    assert main(["--out", str(tmp_path / "out"), *points]) == 0
+    assert main(["tradeoff", "--out", str(tmp_path / "out"), *points]) == 0
     table = (tmp_path / "out" / "tradeoff.md").read_text()
     assert "| paper | 0.075 | 0.2 (0.40) | 3150 +- 20 (100) | +5.0 % | 2 | +28 %, 0.00038 |" \
         in table

@@ -324,3 +324,22 @@ def test_study_upset_reads_subset_and_campaign_studies(tmp_path: Path) -> None:
     (tmp_path / "summary.json").write_text(json.dumps({"threshold": 2000.0, "problem": {}}))
     with pytest.raises(ValueError, match="names no upset signal"):
         sg.study_upset(tmp_path)
+
+
+@pytest.mark.slow
+def test_the_train_command_prints_what_training_returned(
+        study: tuple[tr.TrainResult, Path], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from kiteguard.analysis.cli import main
+
+    _, runs = study
+    out = tmp_path / "model"
+    capsys.readouterr()
+    assert main(["train", str(runs), "--out", str(out), "--window-shift", "1.0",
+                 "--components", "100", "--jobs", "1"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    model = tr.load_model(out / tr.MODEL_FILE)
+    features = [line.split()[1] for line in printed if " CV MCC " in line]
+    assert printed[1] == "windows: 12 upset, 96 nominal from 24 runs"
+    assert features and features == model.features
+    assert f"model: {out / tr.MODEL_FILE}" in printed

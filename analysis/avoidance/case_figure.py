@@ -1,16 +1,15 @@
 """The paper's case figure: one rupture of the test study flown with and without avoidance.
 
-``python -m kiteguard.analysis.avoidance.case_figure TEST_STUDY --predictor SPEC --out FIG.png
-[--id N]`` replays a rupture theta of TEST_STUDY (the first one unless ``--id``) twice
-on the study's scenario, without a predictor and with SPEC in the loop (as
-:mod:`.evaluate` flies it), and draws what the paper's Figs. upset_aircraft_visual to
-winch_speed show: the 3-D path and its x_W-y_W projection with the break point, the
-tether force at the aircraft F_t, the angle of attack, the roll Phi_tau and pitch
-Theta_tau relative to the tangential plane, and the reel speed. Beside the figure it keeps
-both flights' signals around the trigger (:data:`TRACES`, :func:`write_traces`: a small
-JSON, so that a committed study carries them), from which ``kiteguard report`` draws the
-winch acceleration, the reel speed and the wind around the trigger
-(:mod:`..reports.mechanism_report`).
+``kiteguard case-figure TEST_STUDY --predictor SPEC --out FIG.png [--id N]`` replays a
+rupture theta of TEST_STUDY (the first one unless ``--id``) twice on the study's scenario,
+without a predictor and with SPEC in the loop (as :mod:`.evaluate` flies it), and draws
+what the paper's Figs. upset_aircraft_visual to winch_speed show: the 3-D path and its
+x_W-y_W projection with the break point, the tether force at the aircraft F_t, the angle
+of attack, the roll Phi_tau and pitch Theta_tau relative to the tangential plane, and the
+reel speed. Beside the figure it keeps both flights' signals around the trigger
+(:data:`TRACES`, :func:`write_traces`: a small JSON, so that a committed study carries
+them), from which ``kiteguard report`` draws the winch acceleration, the reel speed and
+the wind around the trigger (:mod:`..reports.mechanism_report`).
 
 Frames: W is the wind frame (x_W downwind, z_W up); the tangential plane frame tau at
 the aircraft has z_tau towards the ground station, x_tau towards the zenith and y_tau
@@ -20,7 +19,6 @@ frame relative to tau.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
@@ -35,6 +33,7 @@ import numpy as np  # noqa: E402
 from kiteguard.orchestrator.upset import Upset  # noqa: E402
 
 from ..prediction.segmentation import study_upset  # noqa: E402
+from ..runs.execution import ExecutionOptions  # noqa: E402
 from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
 
 FORCE = "tether_winch.force_kite"  # F_t, drawn whatever the study's upset
@@ -89,7 +88,8 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
     theta = np.asarray(by_id[key]).reshape(-1, 3)
     runs = {}
     for label, extra in (("without", ()), ("with", spec.overrides)):
-        sc = load_scenario(problem["file"], overrides + list(extra) + ["execution=in_process"])
+        sc = load_scenario(problem["file"], [*overrides, *extra,
+                                             f"execution={ExecutionOptions.execution}"])
         runs[label] = System(sc).run(theta=theta)
     return {"id": key, "predictor": spec.name,
             "upset": study_upset(study) or Upset(), **runs}
@@ -221,25 +221,3 @@ def draw(case: dict[str, Any], out: Path) -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m kiteguard.analysis.avoidance.case_figure",
-                                     description=__doc__.split("\n\n")[0])
-    parser.add_argument("test_study", type=Path)
-    parser.add_argument("--predictor", required=True, help="none, threshold:Q or svm:MODEL")
-    parser.add_argument("--id", type=int, default=None, help="record id of the rupture")
-    parser.add_argument("--out", type=Path, required=True, help="PNG file")
-    args = parser.parse_args(argv)
-    case = fly_case(args.test_study, args.predictor, args.id)
-    print(draw(case, args.out))
-    for path in write_traces(case, args.out.parent):
-        print(path)
-    print(json.dumps({"id": case["id"], "peak_without_N": float(
-        case["without"].signal(FORCE).max()), "peak_with_N": float(
-        case["with"].signal(FORCE).max())}))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -42,6 +42,7 @@ import numpy as np
 from kiteguard.orchestrator.upset import Upset
 
 from ..prediction.segmentation import study_upset
+from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.outcomes import CRASH, OK, Sample
 from ..runs.runner import (
     MAX_ERROR_FRACTION,
@@ -146,10 +147,10 @@ def _cycle(run: dict[str, Any] | None) -> dict[str, Any]:
 
 
 def _fly(journal_dir: Path, settings: dict[str, Any], model: Any,
-         items: list[tuple[int, Sample, dict[str, Any]]], workers: int | None,
-         scheduler: str | None, resume: bool, progress: str | None) -> dict[int, dict[str, Any]]:
+         items: list[tuple[int, Sample, dict[str, Any]]], options: ExecutionOptions,
+         progress: str | None) -> dict[int, dict[str, Any]]:
     """Records by id of ``items`` flown by ``model``, through a resumable journal."""
-    journal = Journal(journal_dir, settings, resume)
+    journal = Journal(journal_dir, settings, options.resume)
     bar = None
     try:
         todo = [key for key, _, _ in items if key not in journal.done]
@@ -159,7 +160,7 @@ def _fly(journal_dir: Path, settings: dict[str, Any], model: Any,
             bar = tqdm(total=len(items), initial=len(items) - len(todo), desc=progress,
                        unit="run")
         if todo:
-            with open_executor(model, workers, scheduler) as executor:
+            with open_executor(model, options) as executor:
                 run_ensemble(journal, executor, items,
                              None if bar is None else (lambda i, o: bar.update()))
     finally:
@@ -170,14 +171,15 @@ def _fly(journal_dir: Path, settings: dict[str, Any], model: Any,
 
 
 def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
-             fp_seeds: int = 200, first_seed: int = 1_000_000, workers: int | None = None,
-             scheduler: str | None = None, resume: bool = False, fmu_dir: str | None = None,
+             fp_seeds: int = 200, first_seed: int = 1_000_000,
+             options: ExecutionOptions = DEFAULT_EXECUTION, fmu_dir: str | None = None,
              progress: bool = False,
              max_error_fraction: float = MAX_ERROR_FRACTION) -> list[dict[str, Any]]:
     """Fly ``predictors`` (specs of :func:`parse_predictor`) against the test ``study``.
 
-    Writes ``out/detection.json`` (one row per predictor, "none" first) and
-    ``out/detection.md``; returns the rows.
+    The flights go as ``options`` say (:class:`ExecutionOptions`). Writes
+    ``out/detection.json`` (one row per predictor, "none" first) and ``out/detection.md``;
+    returns the rows.
     """
     from ..runs.executors import AWEModel
 
@@ -199,7 +201,7 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     flown: dict[str, dict[str, dict[int, dict[str, Any]]]] = {}
     for p in parsed:
         model = AWEModel(scenario, overrides + p.overrides, fmu_dir, upset=upset,
-                         threshold=threshold)
+                         threshold=threshold, execution=options.execution)
         model.check()
         base = {"test_study": str(study.resolve()), "scenario": scenario,
                 "overrides": list(overrides), "predictor": p.name,
@@ -207,11 +209,10 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
                 "threshold": threshold}
         flown[p.name] = {
             "fn": _fly(out / p.slug / "fn", {**base, "part": "misses"}, model, fn_items,
-                       workers, scheduler, resume, f"{p.name}: ruptures" if progress else None),
+                       options, f"{p.name}: ruptures" if progress else None),
             "fp": _fly(out / p.slug / "fp", {**base, "part": "false alarms",
                                              "first_seed": first_seed, "seeds": fp_seeds},
-                       model, fp_items, workers, scheduler, resume,
-                       f"{p.name}: nominal" if progress else None),
+                       model, fp_items, options, f"{p.name}: nominal" if progress else None),
         }
     rows = detection_table(parsed, flown, threshold, summary, max_error_fraction)
     (out / "detection.md").write_text(markdown(rows))  # detection.json last: the done marker

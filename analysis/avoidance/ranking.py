@@ -4,7 +4,7 @@ Reads a detection table and writes, beside the paper's figures (Table up_det_p,
 Figs. fp_fn_curve and loss_over_downtime), ``ranking.json``, ``ranking.md``,
 ``fp_fn_curve.png`` and ``loss_over_downtime.png``:
 
-    python -m kiteguard.analysis.avoidance.ranking DIR/detection.json --out DIR [--measured]
+    kiteguard ranking DIR/detection.json --out DIR [--measured]
         [--p-f 2e-7] [--p-em 400] [--p-pc 3900] [--t-pc 150] [--e-misc 0] [--max-days 90]
 
 Detection table: ``kiteguard evaluate``'s ``detection.json`` (its rows are under
@@ -42,7 +42,6 @@ misses over fewer false alarms.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import re
@@ -424,42 +423,14 @@ def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,
     return paths
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m kiteguard.analysis.avoidance.ranking TABLE.json --out DIR [loss parameters]``."""
-    default = LossParameters()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("table", type=Path,
-                        help="detection table: evaluate's detection.json or a JSON list of rows")
-    parser.add_argument("--out", type=Path, required=True, help="folder to write into")
-    parser.add_argument("--measured", action="store_true",
-                        help="p_f of the test study and each predictor's measured P_em (where "
-                             "it has false alarms) instead of --p-f and --p-em")
-    parser.add_argument("--p-f", type=float, default=default.p_f,
-                        help="rupture probability per cycle (default: the paper's 2e-7)")
-    parser.add_argument("--p-em", type=float, default=default.P_em,
-                        help="power lost over a cycle with a false alarm, W (paper: 400)")
-    parser.add_argument("--p-pc", type=float, default=default.P_pc,
-                        help="mean pumping-cycle power, W (paper: 3900)")
-    parser.add_argument("--t-pc", type=float, default=default.t_pc,
-                        help="mean pumping-cycle duration, s (paper: 150)")
-    parser.add_argument("--e-misc", type=float, default=default.E_misc,
-                        help="further cost of a miss, J (paper: 0)")
-    parser.add_argument("--max-days", type=float, default=90.0,
-                        help="end of the downtime axis, d (default 90)")
-    args = parser.parse_args(argv)
-    try:
-        rows, p_f_measured = load_table(args.table)
-    except ValueError as err:
-        parser.error(str(err))
-    if args.measured and p_f_measured is None:
-        parser.error(f"{args.table} names no p_f_test_study: --measured needs evaluate's "
-                     "detection.json")
-    params = LossParameters(p_f=p_f_measured if args.measured else args.p_f, P_em=args.p_em,
-                            P_pc=args.p_pc, t_pc=args.t_pc, E_misc=args.e_misc)
-    for path in write(rows, args.out, params, args.max_days, args.measured).values():
-        print(path)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+def ranking_inputs(table: str | Path, params: LossParameters, measured: bool = False
+                   ) -> tuple[list[dict[str, Any]], LossParameters]:
+    """The rows of the detection ``table`` and the loss inputs to rank them with: ``params``,
+    with the test study's measured p_f if ``measured`` (evaluate's detection.json only)."""
+    rows, p_f_measured = load_table(table)
+    if not measured:
+        return rows, params
+    if p_f_measured is None:
+        raise ValueError(f"{table} names no p_f_test_study: --measured needs evaluate's "
+                         "detection.json")
+    return rows, replace(params, p_f=p_f_measured)

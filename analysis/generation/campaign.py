@@ -26,6 +26,7 @@ import numpy as np
 
 from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE
 
+from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.executors import AWEModel
 from ..runs.outcomes import CRASH, ERROR, TIMEOUT, Batch, Sample
 from ..runs.runner import (
@@ -48,18 +49,16 @@ THRESHOLD_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
 
 
 def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
-                 workers: int | None = 2, overrides: Sequence[str] = (),
-                 fmu_dir: str | None = None, progress: bool = False, resume: bool = False,
-                 scheduler: str | None = None, keep_csv: str = "none",
-                 signals: Sequence[str] | None = None, timeout: float | None = None,
+                 overrides: Sequence[str] = (), fmu_dir: str | None = None,
+                 progress: bool = False, options: ExecutionOptions = DEFAULT_EXECUTION,
+                 keep_csv: str = "none", signals: Sequence[str] | None = None,
                  threshold: float | None = None,
-                 max_error_fraction: float = MAX_ERROR_FRACTION,
-                 execution: str = "in_process") -> dict[str, Any]:
+                 max_error_fraction: float = MAX_ERROR_FRACTION) -> dict[str, Any]:
     """Run (or resume) a campaign in ``out``; return and write its statistics.
 
     ``threshold`` None: the limit of the scenario's ``upset`` (2 kN of the tether force at
     the aircraft by default), which also names the signal whose maximum is g.
-    ``execution`` says how the built-in components run (FMUs give the same results).
+    The runs go as ``options`` say (:class:`ExecutionOptions`).
     """
     from kiteguard.orchestrator.scenario import load_scenario
 
@@ -70,11 +69,12 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
                 "first_seed": first_seed, "seeds": seeds, "signal": upset.signal,
                 "upset": upset.to_json(), "threshold": threshold,
                 "keep_csv": keep_csv, "signals": list(signals) if signals else None,
-                "timeout_s": timeout}
-    journal = Journal(out, settings, resume)
+                "timeout_s": options.timeout}
+    journal = Journal(out, settings, options.resume)
     model = AWEModel(str(scenario), tuple(overrides), fmu_dir, upset=upset, keep_csv=keep_csv,
                      csv_dir=str((out / CSV_DIR).resolve()), threshold=threshold,
-                     signals=tuple(signals) if signals else None, execution=execution)
+                     signals=tuple(signals) if signals else None,
+                     execution=options.execution)
     model.check()
     items = [(i, Sample(seed=first_seed + i), {"seed": first_seed + i}) for i in range(seeds)]
     bar = None
@@ -85,7 +85,7 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
     try:
         todo = [key for key, _, _ in items if key not in journal.done]
         if todo:
-            with open_executor(model, workers, scheduler, timeout) as executor:
+            with open_executor(model, options) as executor:
                 run_ensemble(journal, executor, items,
                              None if bar is None else (lambda i, o: bar.update()))
         elif bar is not None:

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.outcomes import Batch, Evaluator, OnResult, Sample
 from ..runs.runner import (
     CSV_DIR,
@@ -162,30 +163,26 @@ def run_study(out: Path, limit_state: Evaluator, dimension: int, threshold: floa
 SETTINGS_KEYS = ("n_per_level", "p_s", "seed", "max_levels", "adapt_every", "proposal")
 
 
-def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str | None = None,
-             resume: bool = False, seed: int | None = None, n_per_level: int | None = None,
+def run_file(path: Path, out: Path, options: ExecutionOptions = DEFAULT_EXECUTION,
+             seed: int | None = None, n_per_level: int | None = None,
              threshold: float | None = None, overrides: list[str] | None = None,
              fmu_dir: Path | None = None, progress: bool = False, keep_csv: str = "none",
-             signals: list[str] | None = None, timeout: float | None = None,
-             proposal: str | None = None, max_levels: int | None = None,
-             adapt_every: int | None = None,
-             max_error_fraction: float = MAX_ERROR_FRACTION,
-             execution: str = "in_process") -> dict[str, Any]:
+             signals: list[str] | None = None, proposal: str | None = None,
+             max_levels: int | None = None, adapt_every: int | None = None,
+             max_error_fraction: float = MAX_ERROR_FRACTION) -> dict[str, Any]:
     """Subset simulation of a YAML file: an analytic problem (``problem:`` key) or a scenario.
 
     ``path`` may also name a built-in scenario (``default``, ...).
 
     A scenario gives g = max of its ``upset`` signal (default the tether force at the
     aircraft; failure above its limit, 2000 N by default, unless ``threshold``), d = 3 *
-    samples_needed(stop_time), evaluated by ``workers`` local sandboxes (default: all cores)
-    or the Dask scheduler at ``scheduler``, each run limited to ``timeout`` seconds of wall
-    time. An analytic file holds ``problem`` and its parameters (e.g. ``dimension``,
-    ``beta``) plus optional :data:`SETTINGS_KEYS` and ``delay_s``; it is evaluated in-
-    process unless workers or a scheduler are given. ``keep_csv`` (scenarios: none, failures
-    or all) chooses which runs keep their ``signals`` in ``out/csv`` (step B trains on them;
-    the record names the file); ``execution`` says how the built-in components run (in
-    process by default; FMUs give the same results). Returns the summary written to
-    ``out/summary.json``.
+    samples_needed(stop_time), run as ``options`` say (:class:`ExecutionOptions`: local
+    sandboxes or a Dask scheduler, a per-run time limit, resume). An analytic file holds
+    ``problem`` and its parameters (e.g. ``dimension``, ``beta``) plus optional
+    :data:`SETTINGS_KEYS` and ``delay_s``; it is evaluated in this process unless workers or
+    a scheduler are given. ``keep_csv`` (scenarios: none, failures or all) chooses which runs
+    keep their ``signals`` in ``out/csv`` (step B trains on them; the record names the
+    file). Returns the summary written to ``out/summary.json``.
     """
     import yaml
 
@@ -200,7 +197,7 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
         raise StudyError(f"{path}: no such scenario or problem file (built-in scenarios: "
                          f"{', '.join(builtin_scenarios())})")
     data = yaml.safe_load(Path(path).read_text())
-    options = {k: data.pop(k) for k in SETTINGS_KEYS if isinstance(data, dict) and k in data}
+    in_file = {k: data.pop(k) for k in SETTINGS_KEYS if isinstance(data, dict) and k in data}
     model: Any
     if isinstance(data, dict) and "problem" in data:
         name = data.pop("problem")
@@ -210,7 +207,7 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
         dimension, g_star = ref.dimension, ref.threshold if threshold is None else threshold
         problem = {"kind": "analytic", "name": name, "params": data, "p_f_exact": ref.p_f,
                    "p_f_source": ref.source}
-        in_process = workers is None and not scheduler and not delay
+        in_process = options.workers is None and not options.scheduler and not delay
     else:
         if keep_csv not in KEEP_CSV:
             raise StudyError(f"keep_csv must be one of {', '.join(KEEP_CSV)}, got {keep_csv!r}")
@@ -220,24 +217,26 @@ def run_file(path: Path, out: Path, workers: int | None = None, scheduler: str |
                          str(fmu_dir) if fmu_dir is not None else None, upset=upset,
                          keep_csv=keep_csv,
                          csv_dir=str((Path(out) / CSV_DIR).resolve()), threshold=g_star,
-                         signals=tuple(signals) if signals else None, execution=execution)
+                         signals=tuple(signals) if signals else None,
+                         execution=options.execution)
         model.check()
         dimension = model.dimension
         problem = {"kind": "scenario", "file": str(Path(path).resolve()),
                    "overrides": list(overrides or ()), "signal": upset.signal,
                    "upset": upset.to_json(),
                    "theta_layout": "theta = u.reshape(-1, 3)", "keep_csv": keep_csv,
-                   "signals": list(signals) if signals else None, "timeout_s": timeout}
+                   "signals": list(signals) if signals else None,
+                   "timeout_s": options.timeout}
         in_process = False
-    settings = {"n_per_level": n_per_level or options.get("n_per_level", 1000),
-                "p_s": options.get("p_s", 0.1),
-                "max_levels": max_levels or options.get("max_levels", 20),
-                "adapt_every": adapt_every or options.get("adapt_every", 10),
-                "proposal": proposal or options.get("proposal", DEFAULT_PROPOSAL),
-                "seed": seed if seed is not None else options.get("seed", 0)}
-    common = {"problem": problem, "resume": resume, "progress": progress,
+    settings = {"n_per_level": n_per_level or in_file.get("n_per_level", 1000),
+                "p_s": in_file.get("p_s", 0.1),
+                "max_levels": max_levels or in_file.get("max_levels", 20),
+                "adapt_every": adapt_every or in_file.get("adapt_every", 10),
+                "proposal": proposal or in_file.get("proposal", DEFAULT_PROPOSAL),
+                "seed": seed if seed is not None else in_file.get("seed", 0)}
+    common = {"problem": problem, "resume": options.resume, "progress": progress,
               "max_error_fraction": max_error_fraction, **settings}
     if in_process:
         return run_study(out, Vectorised(ref.g), dimension, g_star, **common)[1]
-    with open_executor(model, workers, scheduler, timeout) as executor:
+    with open_executor(model, options) as executor:
         return run_study(out, executor, dimension, g_star, **common)[1]

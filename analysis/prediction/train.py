@@ -46,7 +46,8 @@ from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs, s
 from .selection import Selection, cv_splits
 from .train_report import LABELS, write_report
 
-__all__ = ["TrainResult", "load_model", "main_train", "result_csvs", "train", "train_study"]
+__all__ = ["TrainResult", "load_model", "result_csvs", "study_segmentation", "train",
+           "train_study"]
 
 MODEL_FILE = "model.json"
 BYTES_PER_VALUE = 24  # the final fit holds the Nystroem features (8 B) and liblinear's copy (16 B)
@@ -233,17 +234,16 @@ def train_study(runs: Sequence[str | Path], out_dir: str | Path,
                  groups=segments.run, metadata=metadata, **kwargs)
 
 
-def main_train(study_dir: str | Path, out_dir: str | Path, n_components: int = 1000,
-               n_jobs: int | None = None, window: float | None = None,
-               window_shift: float | None = None, reaction_shift: float | None = None,
-               upset_signal: str | None = None, upset_limit: float | None = None) -> int:
-    """``kiteguard train STUDY_DIR --out MODEL_DIR``: train on every CSV under STUDY_DIR.
+def study_segmentation(study_dir: str | Path, window: float | None = None,
+                       window_shift: float | None = None, reaction_shift: float | None = None,
+                       upset_signal: str | None = None,
+                       upset_limit: float | None = None) -> Segmentation:
+    """How ``kiteguard train`` cuts and labels the runs of the study in ``study_dir``.
 
     The runs are labelled by the upset the study counted (its signal and limit, from its
     ``summary.json`` or ``campaign.json``) unless ``upset_signal`` / ``upset_limit`` say
     otherwise; the window, its shift Delta T_s and the reaction shift Delta T_r default to
-    :class:`~.segmentation.Segmentation`'s. Prints the selected features with their CV MCC,
-    the hold-out confusion matrix and MCC, and the files written; returns the exit code 0.
+    :class:`~.segmentation.Segmentation`'s.
     """
     base = Segmentation()
     upset = study_upset(study_dir) or base.upset
@@ -251,26 +251,8 @@ def main_train(study_dir: str | Path, out_dir: str | Path, n_components: int = 1
         upset = replace(upset, signal=upset_signal)
     if upset_limit is not None:
         upset = replace(upset, limit=upset_limit)
-    seg = Segmentation(window=base.window if window is None else window,
-                       reaction_shift=(base.reaction_shift if reaction_shift is None
-                                       else reaction_shift),
-                       window_shift=base.window_shift if window_shift is None else window_shift,
-                       upset=upset)
-    print(f"labels: upset where {upset.describe()}; windows of "
-          f"{seg.window:g} s every {seg.window_shift:g} s, reaction shift "
-          f"{seg.reaction_shift:g} s")
-    result = train_study([study_dir], out_dir, seg, n_components=n_components, n_jobs=n_jobs,
-                         progress=True)
-    training = result.model.header["training"]
-    counts = training["n_windows"]
-    print(f"windows: {counts['upset']} upset, {counts['nominal']} nominal "
-          f"from {training['n_csv']} runs")
-    for i, step in enumerate(result.selection.history, 1):
-        print(f"{i:3d}  {step.feature:32s}  CV MCC {step.mcc:.4f}")
-    (tp, fn), (fp, tn) = result.confusion
-    print(f"hold-out ({len(result.holdout)} windows): upset predicted {tp} / missed {fn}, "
-          f"nominal flagged {fp} / passed {tn}, MCC {training['holdout']['mcc']:.4f}")
-    print(f"model: {result.path}")
-    for path in result.report.values():
-        print(f"report: {path}")
-    return 0
+    return Segmentation(window=base.window if window is None else window,
+                        reaction_shift=(base.reaction_shift if reaction_shift is None
+                                        else reaction_shift),
+                        window_shift=base.window_shift if window_shift is None else window_shift,
+                        upset=upset)

@@ -40,6 +40,7 @@ import gzip
 import json
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +58,7 @@ from kiteguard.orchestrator.pumping_cycles import REACTION_SHIFT
 from kiteguard.orchestrator.upset import Upset
 
 from ..prediction.segmentation import read_csv, study_upset
+from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.outcomes import OK
 from ..runs.runner import StudyError, write_json
 
@@ -182,9 +184,10 @@ def upset_records(folder: Path) -> list[dict[str, Any]]:
                    and r["g"] >= threshold), key=lambda r: int(r["id"]))
 
 
-def _fly_missing(study: Path, out: Path, missing: Sequence[int], workers: int | None,
-                 scheduler: str | None, fmu_dir: str | None) -> dict[int, Path]:
-    """Fly the upset runs ``missing`` again from their theta; their kept CSVs by id."""
+def _fly_missing(study: Path, out: Path, missing: Sequence[int], options: ExecutionOptions,
+                 fmu_dir: str | None) -> dict[int, Path]:
+    """Fly the upset runs ``missing`` again from their theta (resuming any flights of an
+    earlier call); their kept CSVs by id."""
     from ..avoidance.evaluate import _fly, test_ruptures
     from ..runs.executors import AWEModel
     from ..runs.outcomes import Sample
@@ -195,17 +198,17 @@ def _fly_missing(study: Path, out: Path, missing: Sequence[int], workers: int | 
     folder = out / FLOWN
     model = AWEModel(problem["file"], tuple(problem.get("overrides") or ()), fmu_dir,
                      upset=upset, keep_csv="all", csv_dir=str((folder / "csv").resolve()),
-                     threshold=threshold)
+                     threshold=threshold, execution=options.execution)
     model.check()
     items = [(key, Sample(u=u), {"test_id": key}) for key, u in ruptures if key in missing]
     records = _fly(folder, {"study": str(study.resolve()), "part": "mechanism",
                             "upset": upset.to_json(), "threshold": threshold}, model, items,
-                   workers, scheduler, True, None)
+                   replace(options, resume=True), None)
     return {k: folder / r["csv"] for k, r in records.items() if r.get("csv")}
 
 
 def study_rows(study: Path, out: Path | None = None, fly: bool = False,
-               workers: int | None = None, scheduler: str | None = None,
+               options: ExecutionOptions = DEFAULT_EXECUTION,
                fmu_dir: str | None = None) -> list[dict[str, Any]]:
     """One row per upset run of ``study``: :func:`measure` of its kept data, or (data not
     kept, ``fly`` False) its id and g with ``data`` "not kept". With ``fly``, runs whose kept
@@ -218,7 +221,7 @@ def study_rows(study: Path, out: Path | None = None, fly: bool = False,
         kept = {k: path for k, path in kept.items() if set(SIGNALS) <= set(csv_header(path))}
     missing = [int(r["id"]) for r in records if int(r["id"]) not in kept]
     if fly and missing:
-        kept.update(_fly_missing(study, out or study, missing, workers, scheduler, fmu_dir))
+        kept.update(_fly_missing(study, out or study, missing, options, fmu_dir))
     rows = []
     for r in records:
         key = int(r["id"])
@@ -396,18 +399,20 @@ def separation(upset: tuple[Sequence[float], Sequence[float]],
 def run_mechanism(study: str | Path, out: str | Path | None = None,
                   evaluation: str | Path | None = None,
                   nominal: Sequence[str | Path] | None = None, fly: bool = False,
-                  n_nominal: int = N_NOMINAL, seed: int = 0, workers: int | None = None,
-                  scheduler: str | None = None, fmu_dir: str | None = None) -> dict[str, Any]:
+                  n_nominal: int = N_NOMINAL, seed: int = 0,
+                  options: ExecutionOptions = DEFAULT_EXECUTION,
+                  fmu_dir: str | None = None) -> dict[str, Any]:
     """Measure ``study``'s upset runs; write ``OUT/mechanism.json`` and ``mechanism.md``.
 
     ``evaluation`` (default: ``evaluate/`` beside the study if it names it) gives the lead
-    times; ``nominal`` (default: the study itself) the nominal traction samples.
+    times; ``nominal`` (default: the study itself) the nominal traction samples; ``fly``
+    runs go as ``options`` say (:class:`ExecutionOptions`; they always resume).
     """
     study = Path(study)
     target = Path(out) if out is not None else study
     target.mkdir(parents=True, exist_ok=True)
     upset, threshold = study_threshold(study)
-    rows = study_rows(study, target, fly, workers, scheduler, fmu_dir)
+    rows = study_rows(study, target, fly, options, fmu_dir)
     evaluation = Path(evaluation) if evaluation is not None else find_evaluation(study)
     nominal_studies = [Path(s) for s in nominal] if nominal else [study]
     points = nominal_points(nominal_studies, n_nominal, seed)

@@ -8,14 +8,13 @@ mean power of its pumping cycles) at the same omega_0r, read from the studies' o
 settings. Gains and probability ratios are taken against the reference omega_0r of each
 profile (0.05 rad/s, the paper's).
 
-    python -m kiteguard.analysis.reports.tradeoff --out DIR PROFILE=SS_DIR:MC_DIR [...]
+    kiteguard tradeoff --out DIR PROFILE=SS_DIR:MC_DIR [...]
 
 writes ``DIR/tradeoff.json``, ``DIR/tradeoff.md`` and ``DIR/tradeoff.png``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from dataclasses import asdict, dataclass
@@ -119,23 +118,10 @@ def figure(rows: list[dict], path: Path) -> Path:
     return path
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="folder for the table and figure")
-    parser.add_argument("points", nargs="+", metavar="PROFILE=SS_DIR:MC_DIR")
-    args = parser.parse_args(argv)
-    points = []
-    for text in args.points:
-        profile, dirs = text.split("=", 1)
-        ss_dir, mc_dir = dirs.split(":", 1)
-        points.append(point(profile, Path(ss_dir), Path(mc_dir)))
+def write(points: list[Point], out: Path) -> Path:
+    """Write ``out/tradeoff.json``, ``tradeoff.md`` and ``tradeoff.png``; return the figure."""
     rows = relative(points)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "tradeoff.json").write_text(json.dumps(rows, indent=1) + "\n")
-    (args.out / "tradeoff.md").write_text(markdown(rows))
-    print(figure(rows, args.out / "tradeoff.png"))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "tradeoff.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (out / "tradeoff.md").write_text(markdown(rows))
+    return figure(rows, out / "tradeoff.png")

@@ -37,6 +37,7 @@ import numpy as np
 from kiteguard.orchestrator.upset import Upset
 
 from . import rundata, sandbox
+from .execution import ExecutionOptions
 from .outcomes import CRASH, ERROR, OK, Evaluator, OnResult, Outcome, Sample, complete, outcome_of
 
 KEEP_CSV = ("none", "failures", "all")
@@ -72,7 +73,7 @@ class AWEModel:
     csv_dir: str | None = None
     threshold: float = math.inf
     signals: tuple[str, ...] | None = None
-    execution: str = "in_process"  # how the built-ins run (results are the same either way)
+    execution: str = ExecutionOptions.execution  # how the built-ins run (same results)
 
     @property
     def dimension(self) -> int:

@@ -23,6 +23,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from .execution import ExecutionOptions
 from .outcomes import ERROR, TIMEOUT, VALID, Evaluator, OnResult, Outcome, Sample, complete
 
 RECORDS = "records.jsonl"
@@ -149,18 +150,17 @@ def run_ensemble(journal: Journal, evaluator: Evaluator,
 
 
 @contextlib.contextmanager
-def open_executor(model: Any, workers: int | None = None, scheduler: str | None = None,
-                  timeout: float | None = None) -> Iterator[Evaluator]:
-    """Local sandboxes (``workers``, default all cores) or the Dask scheduler at ``scheduler``."""
+def open_executor(model: Any, options: ExecutionOptions) -> Iterator[Evaluator]:
+    """The options' local sandboxes (all cores unless ``workers``) or Dask ``scheduler``."""
     from .executors import DaskExecutor, LocalExecutor
 
-    if scheduler:
+    if options.scheduler:
         from distributed import Client
 
-        with Client(scheduler) as client:
-            yield DaskExecutor(model, client, timeout)
+        with Client(options.scheduler) as client:
+            yield DaskExecutor(model, client, options.timeout)
         return
-    executor = LocalExecutor(model, workers or os.cpu_count() or 1, timeout)
+    executor = LocalExecutor(model, options.workers or os.cpu_count() or 1, options.timeout)
     try:
         yield executor
     finally:
