@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from kiteguard.analysis import segmentation as sg
 from kiteguard.analysis.awe import TETHER_RUPTURE
+from kiteguard.analysis.prediction import segmentation as sg
 
 DT = 0.1
 

@@ -26,7 +26,7 @@ import numpy as np
 from kiteguard.fmus.monitor.svm import wind_w as wind_in_w
 from kiteguard.orchestrator.upset import Upset
 
-from .awe import REACTION_SHIFT, TETHER_RUPTURE
+from ..awe import REACTION_SHIFT, TETHER_RUPTURE
 
 Columns = Mapping[str, np.ndarray]
 
