@@ -251,3 +251,46 @@ class PumpingCycleMetrics:
 def awe_observers() -> list[Any]:
     """The observers of an AWE run besides the recorder: the NaN check, the cycle metrics."""
     return [*standard_observers(), PumpingCycleMetrics()]
+
+
+OMEGA_0R = "omega_0r"
+"""The controller's path-rotation bandwidth (rad/s), the setting the pipeline's sweep and
+power stages vary; each study of a scenario records it as a number in its result
+(``summary.json``, ``campaign.json``), so a later stage never reads it back from text."""
+OMEGA_KEY = f"components.controller.parameters.{OMEGA_0R}"
+"""The scenario override that sets omega_0r."""
+
+
+def _controller_default(name: str) -> Any:
+    """The default of a parameter of kiteguard's controller."""
+    from kiteguard.fmus.common.parameters import defaults
+    from kiteguard.fmus.controller.model import PumpingCycleController
+
+    return defaults(PumpingCycleController.PARAMETERS)[name]
+
+
+def controller_parameter(scenario: Any, name: str) -> Any:
+    """A parameter of a loaded scenario's ``controller`` as it flies: the scenario's value
+    (overrides applied), else the controller's default; None if there is no controller."""
+    controller = scenario.components.get("controller")
+    if controller is None:
+        return None
+    return controller.parameters.get(name, _controller_default(name))
+
+
+def study_omega_0r(result: Mapping[str, Any]) -> float:
+    """The omega_0r of a study's ``summary.json`` or ``campaign.json``: its field.
+
+    The one fallback, for studies written before kiteguard recorded the field (the
+    committed ``studies/omega_0r`` and ``studies/paper``): the last :data:`OMEGA_KEY` among
+    the recorded overrides (a summary's ``problem.overrides``, a campaign's
+    ``overrides``), else the controller's default, which is what such a study flew.
+    """
+    from kiteguard.orchestrator.scenario import parse_override
+
+    if result.get(OMEGA_0R) is not None:
+        return float(result[OMEGA_0R])
+    overrides = (result.get("problem") or result).get("overrides") or []
+    values = [value for parts, value in map(parse_override, overrides)
+              if ".".join(parts) == OMEGA_KEY]
+    return float(values[-1] if values else _controller_default(OMEGA_0R))

@@ -453,6 +453,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def _ss(args: argparse.Namespace) -> int:
     from .generation.subset_study import run_file
+    from .runs.layout import StudyLayout
 
     try:
         summary = run_file(Path(args.file), Path(args.out), _execution(args), args.seed,
@@ -463,7 +464,7 @@ def _ss(args: argparse.Namespace) -> int:
                            max_error_fraction=args.max_error_fraction)
     except TooManyErrors as exc:
         print(f"error: {exc}: the study cannot go on (see the records' errors in "
-              f"{args.out}/records.jsonl)", file=sys.stderr)
+              f"{StudyLayout(args.out).records})", file=sys.stderr)
         return 1
     print(json.dumps({k: v for k, v in summary.items() if k != "levels"}, indent=1))
     return 1 if summary["errors"]["over_limit"] else 0
@@ -493,14 +494,15 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _mechanism(args: argparse.Namespace) -> int:
-    from .reports.mechanism import MECHANISM_JSON, MECHANISM_MD, N_NOMINAL, markdown, run_mechanism
+    from .reports.mechanism import MECHANISM_MD, N_NOMINAL, markdown, run_mechanism
+    from .runs.layout import StudyLayout
 
     out = args.out or args.study
     result = run_mechanism(args.study, out, args.evaluation, args.nominal, args.fly,
                            args.nominal_samples or N_NOMINAL, args.seed, _execution(args),
                            str(args.fmu_dir) if args.fmu_dir else None)
     print(markdown(result), end="")
-    print(f"written: {out / MECHANISM_JSON}, {out / MECHANISM_MD}")
+    print(f"written: {StudyLayout(out).mechanism_json}, {out / MECHANISM_MD}")
     return 0
 
 
@@ -518,8 +520,9 @@ def _ranking(args: argparse.Namespace) -> int:
 
 def _case_figure(args: argparse.Namespace) -> int:
     from .avoidance.case_figure import FORCE, draw, fly_case, write_traces
+    from .avoidance.evaluate import study_predictor
 
-    case = fly_case(args.test_study, args.predictor, args.id)
+    case = fly_case(args.test_study, study_predictor(args.test_study, args.predictor), args.id)
     print(draw(case, args.out))
     for path in write_traces(case, args.out.parent):
         print(path)

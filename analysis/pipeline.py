@@ -49,12 +49,12 @@ from kiteguard.fmus.common.vehicle import ALPHA_MAX, REEL_SPEED_MAX
 from kiteguard.orchestrator.errors import Problem, ScenarioError
 from kiteguard.orchestrator.upset import Upset
 
-from .awe import TETHER_RUPTURE
+from .awe import OMEGA_KEY, TETHER_RUPTURE
 from .runs.execution import DEFAULT_EXECUTION, ExecutionOptions
+from .runs.layout import POWER, SWEEP, StudyLayout, omega_folder
 from .runs.runner import StudyError, write_json
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "pipeline.schema.json"
-OMEGA_KEY = "components.controller.parameters.omega_0r"
 PAPER_SCALE = "paper"  # the sizes as written (defaults: the paper's), plus scales.paper
 
 UPSET_KINDS: dict[str, Upset] = {
@@ -155,11 +155,6 @@ def load_pipeline(path: str | Path, scale: str = PAPER_SCALE,
     return resolved
 
 
-def omega_folder(omega: float) -> str:
-    """``w0.05``: the folder name of one omega_0r."""
-    return f"w{omega:g}"
-
-
 def versions() -> dict[str, str]:
     """Versions of Python and the packages a study's numbers depend on."""
     out = {"python": platform.python_version()}
@@ -192,13 +187,15 @@ def machine() -> dict[str, Any]:
 
 @dataclass
 class Stage:
-    """One step of the pipeline: where it writes, the file that says it is done, the work."""
+    """One step of the pipeline: where it writes, the file that says it is done, the work,
+    and the omega_0r it flies (a study's, recorded in stages.json as a number)."""
 
     name: str
     kind: str
-    folder: str
-    marker: str
+    folder: StudyLayout
+    marker: Path
     work: Callable[[Path], None]
+    omega_0r: float | None = None
 
 
 class Pipeline:
@@ -208,6 +205,7 @@ class Pipeline:
                  options: ExecutionOptions = DEFAULT_EXECUTION, fmu_dir: str | None = None,
                  progress: bool = True) -> None:
         self.s, self.out = settings, Path(out)
+        self.layout = StudyLayout(self.out)
         self.options = replace(options, resume=True)  # every stage continues where it stopped
         self.fmu_dir, self.progress = fmu_dir, progress
         upset = json.dumps({k: v for k, v in settings["upset"].items() if k != "kind"})
@@ -218,35 +216,36 @@ class Pipeline:
         return [*self.s["overrides"], self.upset_override, f"{OMEGA_KEY}={omega!r}"]
 
     def stages(self) -> list[Stage]:
-        s = self.s
+        s, at = self.s, self.layout
         out: list[Stage] = []
         for omega in s["omega_0r"]:
-            out.append(Stage(f"sweep {omega_folder(omega)}", "sweep",
-                             f"sweep/{omega_folder(omega)}", "summary.json",
-                             lambda d, w=omega: self._subset(d, s["sweep"], w, "none")))
+            sweep = at.sweep(omega)
+            out.append(Stage(f"{SWEEP} {omega_folder(omega)}", SWEEP, sweep, sweep.summary,
+                             lambda d, w=omega: self._subset(d, s["sweep"], w, "none"), omega))
         if s["power"]["run"]:
             for omega in s["omega_0r"]:
-                out.append(Stage(f"power {omega_folder(omega)}", "power",
-                                 f"power/{omega_folder(omega)}", "campaign.json",
-                                 lambda d, w=omega: self._power(d, w)))
+                power = at.power(omega)
+                out.append(Stage(f"{POWER} {omega_folder(omega)}", POWER, power,
+                                 power.campaign, lambda d, w=omega: self._power(d, w), omega))
         ref = s["reference_omega_0r"]
         out += [
-            Stage("training study", "train_ss", "train_ss", "summary.json",
-                  lambda d: self._subset(d, s["train_study"], ref, "all")),
-            Stage("test study", "test_ss", "test_ss", "summary.json",
-                  lambda d: self._subset(d, s["test_study"], ref, "none")),
+            Stage("training study", "train_ss", at.train_ss, at.train_ss.summary,
+                  lambda d: self._subset(d, s["train_study"], ref, "all"), ref),
+            Stage("test study", "test_ss", at.test_ss, at.test_ss.summary,
+                  lambda d: self._subset(d, s["test_study"], ref, "none"), ref),
         ]
         if "svm" in s["predictors"]:
-            out.append(Stage("training", "train", "model", "train.json", self._train))
+            out.append(Stage("training", "train", at.model, at.model.train_json, self._train))
+        ranking, measured = at.ranking(measured=False), at.ranking(measured=True)
         out += [
-            Stage("evaluation", "evaluate", "evaluate", "detection.json", self._evaluate),
-            Stage("rupture mechanism", "mechanism", "mechanism", "mechanism.json",
+            Stage("evaluation", "evaluate", at.evaluate, at.evaluate.detection, self._evaluate),
+            Stage("rupture mechanism", "mechanism", at.mechanism, at.mechanism.mechanism_json,
                   self._mechanism),
-            Stage("ranking", "ranking", "ranking", "ranking.json",
+            Stage("ranking", "ranking", ranking, ranking.ranking_json,
                   lambda d: self._ranking(d, measured=False)),
-            Stage("ranking, measured inputs", "ranking", "ranking_measured", "ranking.json",
+            Stage("ranking, measured inputs", "ranking", measured, measured.ranking_json,
                   lambda d: self._ranking(d, measured=True)),
-            Stage("case figure", "case", "case", "case.json", self._case),
+            Stage("case figure", "case", at.case, at.case.case_json, self._case),
         ]
         return out
 
@@ -274,15 +273,15 @@ class Pipeline:
         from .prediction.train import train_study
 
         t = self.s["training"]
-        study = self.out / "train_ss"
+        study = self.layout.train_ss
         seg = Segmentation(window=t["window"], reaction_shift=t["reaction_shift"],
                            window_shift=t["window_shift"],
-                           upset=study_upset(study) or TETHER_RUPTURE)
-        result = train_study([study], folder, seg, n_components=t["components"],
+                           upset=study_upset(study.root) or TETHER_RUPTURE)
+        result = train_study([study.root], folder, seg, n_components=t["components"],
                              progress=self.progress)
         training = result.model.header["training"]
         (tp, fn), (fp, tn) = result.confusion
-        write_json(folder / "train.json", {
+        write_json(StudyLayout(folder).train_json, {
             "features": [{"feature": h.feature, "cv_mcc": h.mcc}
                          for h in result.selection.history],
             "n_windows": training["n_windows"], "holdout_mcc": training["holdout"]["mcc"],
@@ -291,13 +290,14 @@ class Pipeline:
     def spec(self, predictor: str) -> str:
         """A pipeline's predictor as a :func:`.avoidance.evaluate.parse_predictor` spec ("svm"
         is the model this study trains)."""
-        return f"svm:{(self.out / 'model').resolve()}" if predictor == "svm" else predictor
+        return f"svm:{self.layout.model.root.resolve()}" if predictor == "svm" else predictor
 
     def _evaluate(self, folder: Path) -> None:
         from .avoidance.evaluate import evaluate
 
         fa = self.s["false_alarms"]
-        evaluate(self.out / "test_ss", folder, [self.spec(p) for p in self.s["predictors"]],
+        evaluate(self.layout.test_ss.root, folder,
+                 [self.spec(p) for p in self.s["predictors"]],
                  fp_seeds=fa["cycles"],
                  first_seed=fa["first_seed"], options=self.options, fmu_dir=self.fmu_dir,
                  progress=self.progress)
@@ -308,8 +308,9 @@ class Pipeline:
         the nominal traction samples from the training study, which keeps every run."""
         from .reports.mechanism import run_mechanism
 
-        run_mechanism(self.out / "test_ss", folder, self.out / "evaluate",
-                      [self.out / "train_ss"], fly=True, options=self.options,
+        at = self.layout
+        run_mechanism(at.test_ss.root, folder, at.evaluate.root, [at.train_ss.root], fly=True,
+                      options=self.options,
                       fmu_dir=self.fmu_dir)
 
     def _ranking(self, folder: Path, measured: bool) -> None:
@@ -317,7 +318,7 @@ class Pipeline:
         from .avoidance.ranking import load_table, write
 
         loss = self.s["loss"]
-        rows, p_f_test = load_table(self.out / "evaluate" / "detection.json")
+        rows, p_f_test = load_table(self.layout.evaluate.detection)
         params = LossParameters(p_f=p_f_test if measured else loss["p_f"], P_em=loss["P_em"],
                                 P_pc=loss["P_pc"], t_pc=loss["t_pc"], E_misc=loss["E_misc"])
         write(rows, folder, params, loss["max_days"], measured)
@@ -327,28 +328,30 @@ class Pipeline:
         from .avoidance.evaluate import parse_predictor
 
         spec = self.spec(self.s["case"]["predictor"])
-        table = json.loads((self.out / "evaluate" / "detection.json").read_text())
+        table = json.loads(self.layout.evaluate.detection.read_text())
         predictor = parse_predictor(spec, table["force_set_traction"])
         avoided = self._avoided(predictor.slug, float(table["threshold"]))
         if avoided is None and not table["predictors"][0]["n_fn_trials"]:
-            write_json(folder / "case.json", {"test_id": None, "predictor": predictor.name,
+            write_json(StudyLayout(folder).case_json, {"test_id": None,
+                                                       "predictor": predictor.name,
                                               "avoided": None,
                                               "note": "the test study has no rupture"})
             return
-        case = fly_case(self.out / "test_ss", spec, avoided)
+        case = fly_case(self.layout.test_ss.root, predictor, avoided)
         draw(case, folder / "case.png")
         write_traces(case, folder)
         force = {k: float(case[k].signal(FORCE).max()) for k in ("with", "without")}
-        write_json(folder / "case.json", {
+        write_json(StudyLayout(folder).case_json, {
             "test_id": case["id"], "predictor": predictor.name,
             "avoided": avoided is not None, "peak_with_N": force["with"],
             "peak_without_N": force["without"]})
 
     def _avoided(self, slug: str, threshold: float) -> int | None:
         """Id of the first test rupture that ``slug`` avoided in the evaluation, if any."""
-        reproduced = {r["id"] for r in _records(self.out / "evaluate" / "none" / "fn")
+        evaluation = self.layout.evaluate
+        reproduced = {r["id"] for r in _records(evaluation.journal("none", "fn"))
                       if r["status"] == "ok" and r["g"] is not None and r["g"] >= threshold}
-        for r in sorted(_records(self.out / "evaluate" / slug / "fn"), key=lambda r: r["id"]):
+        for r in sorted(_records(evaluation.journal(slug, "fn")), key=lambda r: r["id"]):
             if r["id"] in reproduced and r["status"] == "ok" and r["g"] < threshold:
                 return int(r["id"])
         return None
@@ -358,15 +361,13 @@ class Pipeline:
     def run(self) -> list[dict[str, Any]]:
         """Run every stage not done yet; write stages.json after each; return its entries."""
         stages = self.stages()
-        book = self.out / "stages.json"
+        book = self.layout.stages
         known = ({e["folder"]: e for e in json.loads(book.read_text())["stages"]}
                  if book.is_file() else {})
-        entries = [known.get(st.folder, {"name": st.name, "kind": st.kind,
-                                         "folder": st.folder, "status": "pending"})
-                   for st in stages]
+        entries = [known.get(self.layout.relative(st.folder), self._entry(st)) for st in stages]
         for k, (stage, entry) in enumerate(zip(stages, entries, strict=True), 1):
-            folder = self.out / stage.folder
-            if (folder / stage.marker).is_file():
+            folder = stage.folder.root
+            if stage.marker.is_file():
                 continue
             print(f"[{k}/{len(stages)}] {stage.name} -> {folder}", file=sys.stderr, flush=True)
             resumed = folder.exists()
@@ -385,9 +386,16 @@ class Pipeline:
         write_json(book, {"stages": entries})
         return entries
 
+    def _entry(self, stage: Stage) -> dict[str, Any]:
+        """A stage's stages.json entry before it runs (its omega_0r, if it flies one, as a
+        number)."""
+        omega = {} if stage.omega_0r is None else {"omega_0r": stage.omega_0r}
+        return {"name": stage.name, "kind": stage.kind,
+                "folder": self.layout.relative(stage.folder), **omega, "status": "pending"}
 
-def _records(journal: Path) -> list[dict[str, Any]]:
-    path = journal / "records.jsonl"
+
+def _records(journal: StudyLayout) -> list[dict[str, Any]]:
+    path = journal.records
     return ([json.loads(line) for line in path.read_text().splitlines()]
             if path.is_file() else [])
 
@@ -400,7 +408,7 @@ def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
     (or stages.json without ``report``)."""
     out = Path(out)
     settings = load_pipeline(path, scale, overrides)
-    stored = out / "pipeline.json"
+    stored = StudyLayout(out).pipeline
     record = {"file": str(Path(path)), "scale": scale, "pipeline": settings}
     if stored.is_file():
         old = json.loads(stored.read_text())
@@ -416,7 +424,7 @@ def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
                             .isoformat(timespec="seconds")})
     Pipeline(settings, out, options, fmu_dir, progress).run()
     if not report:
-        return out / "stages.json"
+        return StudyLayout(out).stages
     from .reports.study_report import write_report
 
     return write_report(out)

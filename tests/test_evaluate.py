@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from kiteguard.analysis.avoidance.evaluate import evaluate, parse_predictor
+from kiteguard.analysis.avoidance.evaluate import evaluate, parse_predictor, study_predictor
 from kiteguard.analysis.cli import main
 from kiteguard.analysis.runs.execution import ExecutionOptions
+from kiteguard.analysis.runs.layout import StudyLayout
 from kiteguard.analysis.runs.runner import StudyError
 
 THRESHOLD = 1760.0  # N at the aircraft: a few of 20 project cycles exceed it
@@ -75,6 +76,19 @@ def test_every_test_rupture_is_replayed_and_judged(test_study: Path,
 
 
 @pytest.mark.slow
+def test_the_evaluation_writes_the_layout(evaluated: tuple[Path, list[dict]]) -> None:
+    out, rows = evaluated
+    at = StudyLayout(out)
+    journals = [at.journal(parse_predictor(spec, 1600.0).slug, part) for part in ("fn", "fp")
+                for spec in ("none", "threshold:0.0", "threshold:0.08")]
+    assert {p for p in out.rglob("*") if p.is_file()} == {
+        at.detection, out / "detection.md", *(j.settings for j in journals),
+        *(j.records for j in journals)}
+    assert [r["predictor"] for r in json.loads(at.detection.read_text())["predictors"]] == [
+        r["predictor"] for r in rows]
+
+
+@pytest.mark.slow
 def test_false_alarms_cost_energy_and_match_the_cdf_rule(evaluated: tuple[Path, list[dict]]
                                                          ) -> None:
     _, rows = evaluated
@@ -124,7 +138,7 @@ def test_attitude_to_the_tangential_plane_on_hand_made_poses() -> None:
 def test_case_figure_of_a_test_rupture(test_study: Path, tmp_path: Path) -> None:
     from kiteguard.analysis.avoidance.case_figure import draw, fly_case
 
-    case = fly_case(test_study, "threshold:0.0")
+    case = fly_case(test_study, study_predictor(test_study, "threshold:0.0"))
     assert case["without"].signal("tether_winch.force_kite").max() >= THRESHOLD
     assert case["with"].signal("monitor.upset_flag").any()
     assert case["with"].signal("tether_winch.force_kite").max() < THRESHOLD  # avoided
@@ -144,7 +158,7 @@ def test_the_case_figure_command_draws_both_flights_and_prints_their_peaks(
     printed = capsys.readouterr().out.splitlines()
     assert printed[:2] == [str(figure), str(figure.parent / TRACES)]
     assert figure.stat().st_size > 50_000
-    case = fly_case(test_study, "threshold:0.0")
+    case = fly_case(test_study, study_predictor(test_study, "threshold:0.0"))
     assert json.loads(printed[2]) == {
         "id": case["id"], "peak_without_N": float(case["without"].signal(FORCE).max()),
         "peak_with_N": float(case["with"].signal(FORCE).max())}

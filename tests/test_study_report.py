@@ -17,6 +17,7 @@ from study_fixture import CASE_FOLDERS, OMEGAS, STUDIES, make_study, needs_studi
 
 from kiteguard.analysis.avoidance import paper_reference as paper
 from kiteguard.analysis.avoidance.case_figure import fly_case, write_traces
+from kiteguard.analysis.avoidance.evaluate import study_predictor
 from kiteguard.analysis.cli import main
 from kiteguard.analysis.reports.mechanism import run_mechanism
 from kiteguard.analysis.reports.study_report import NOT_RUN, write_report
@@ -154,7 +155,7 @@ def flown(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     pipeline["pipeline"]["upset"]["above"] = 1700.0  # the tiny study's rating
     (study / "pipeline.json").write_text(json.dumps(pipeline))
     result = run_mechanism(ss, study / "mechanism")
-    write_traces(fly_case(ss, "threshold:0.02"), study / "case")
+    write_traces(fly_case(ss, study_predictor(ss, "threshold:0.02")), study / "case")
     return write_report(study).parent, result
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from kiteguard.analysis.cli import main
-from kiteguard.analysis.reports.tradeoff import omega_of, point, relative
+from kiteguard.analysis.reports.tradeoff import point, relative
 
 KEY = "components.controller.parameters.omega_0r"
 
@@ -41,7 +41,6 @@ def test_a_study_and_a_campaign_at_different_bandwidths_are_refused(tmp_path: Pa
     _, mc = _study(tmp_path, 0.075, 1e-3, 3200.0)
     with pytest.raises(ValueError, match="omega_0r"):
         point("p", ss, mc)
-    assert omega_of(["stop_time=3", f"{KEY}=0.025"]) == 0.025
 
 
 def test_the_command_writes_table_json_and_figure(tmp_path: Path) -> None:

@@ -35,7 +35,7 @@ from kiteguard.orchestrator.upset import Upset  # noqa: E402
 from ..awe import TETHER_RUPTURE  # noqa: E402
 from ..prediction.segmentation import study_upset  # noqa: E402
 from ..runs.execution import ExecutionOptions  # noqa: E402
-from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
+from .evaluate import Predictor, test_ruptures  # noqa: E402
 
 FORCE = "tether_winch.force_kite"  # F_t, drawn whatever the study's upset
 
@@ -71,8 +71,10 @@ def tangential_attitude(position_o: np.ndarray, quat: np.ndarray) -> tuple[np.nd
     return np.arctan2(r[:, 2, 1], r[:, 2, 2]), -np.arcsin(np.clip(r[:, 2, 0], -1.0, 1.0))
 
 
-def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[str, Any]:
-    """The two runs of one test rupture: ``{"id", "predictor", "upset", "without", "with"}``."""
+def fly_case(study: Path, predictor: Predictor, record_id: int | None = None
+             ) -> dict[str, Any]:
+    """The two runs of one test rupture: ``{"id", "predictor", "upset", "without", "with"}``
+    (``predictor`` as :func:`.evaluate.study_predictor` makes it for the study)."""
     from kiteguard.orchestrator.master import System
     from kiteguard.orchestrator.scenario import load_scenario
 
@@ -85,14 +87,13 @@ def fly_case(study: Path, predictor: str, record_id: int | None = None) -> dict[
         raise ValueError(f"{study}: record {key} is no rupture (ruptures: {sorted(by_id)})")
     problem = summary["problem"]
     overrides = list(problem.get("overrides") or ())
-    spec = parse_predictor(predictor, traction_set_point(problem["file"], overrides))
     theta = np.asarray(by_id[key]).reshape(-1, 3)
     runs = {}
-    for label, extra in (("without", ()), ("with", spec.overrides)):
+    for label, extra in (("without", ()), ("with", predictor.overrides)):
         sc = load_scenario(problem["file"], [*overrides, *extra,
                                              f"execution={ExecutionOptions.execution}"])
         runs[label] = System(sc).run(theta=theta)
-    return {"id": key, "predictor": spec.name,
+    return {"id": key, "predictor": predictor.name,
             "upset": study_upset(study) or TETHER_RUPTURE, **runs}
 
 

@@ -39,9 +39,10 @@ from typing import Any
 
 import numpy as np
 
-from ..awe import TETHER_RUPTURE
+from ..awe import TETHER_RUPTURE, controller_parameter
 from ..prediction.segmentation import study_upset
 from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
+from ..runs.layout import StudyLayout
 from ..runs.outcomes import CRASH, OK, Sample
 from ..runs.runner import (
     MAX_ERROR_FRACTION,
@@ -112,29 +113,41 @@ def parse_predictor(spec: str, force_set_traction: float) -> Predictor:
 def traction_set_point(scenario: str, overrides: Sequence[str]) -> float:
     """F_set,traction of the scenario's controller (its parameter, else the default): what a
     threshold predictor's rule refers to."""
-    from kiteguard.fmus.common.parameters import defaults
-    from kiteguard.fmus.controller.model import PumpingCycleController
     from kiteguard.orchestrator.scenario import load_scenario
 
-    controller = load_scenario(scenario, list(overrides)).components["controller"].parameters
-    return float(controller.get("force_set_traction",
-                                defaults(PumpingCycleController.PARAMETERS)["force_set_traction"]))
+    return float(controller_parameter(load_scenario(scenario, list(overrides)),
+                                      "force_set_traction"))
 
 
-def test_ruptures(study: Path) -> tuple[dict[str, Any], list[tuple[int, np.ndarray]]]:
-    """The test study's summary and its ruptures: (id, u) of the ok records with g >= threshold."""
-    summary_path = study / "summary.json"
+def study_predictor(study: Path, spec: str) -> Predictor:
+    """The predictor of ``spec`` (:func:`parse_predictor`) for the system of a test ``study``
+    (its scenario's F_set,traction)."""
+    problem = test_summary(study)["problem"]
+    return parse_predictor(spec, traction_set_point(problem["file"],
+                                                    problem.get("overrides") or ()))
+
+
+def test_summary(study: Path) -> dict[str, Any]:
+    """The summary of a finished subset simulation of a scenario in ``study``."""
+    summary_path = StudyLayout(study).summary
     if not summary_path.is_file():
         raise StudyError(f"{study}: no summary.json (not a finished subset simulation)")
     summary = json.loads(summary_path.read_text())
     if (summary.get("problem") or {}).get("kind") != "scenario":
         raise StudyError(f"{study}: not a study of a scenario")
+    return summary
+
+
+def test_ruptures(study: Path) -> tuple[dict[str, Any], list[tuple[int, np.ndarray]]]:
+    """The test study's summary and its ruptures: (id, u) of the ok records with g >= threshold."""
+    layout = StudyLayout(study)
+    summary = test_summary(study)
     threshold = float(summary["threshold"])
     ruptures = []
-    for line in (study / "records.jsonl").read_text().splitlines():
+    for line in layout.records.read_text().splitlines():
         r = json.loads(line)
         if r["status"] == OK and r["g"] is not None and r["g"] >= threshold:
-            u = np.load(study / "theta" / f"b{r['batch']:06d}.npy")[r["row"]]
+            u = np.load(layout.theta(r["batch"]))[r["row"]]
             ruptures.append((int(r["id"]), u))
     return summary, ruptures
 
@@ -183,6 +196,7 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     from ..runs.executors import AWEModel
 
     study, out = Path(study), Path(out)
+    layout = StudyLayout(out)
     summary, ruptures = test_ruptures(study)
     problem = summary["problem"]
     scenario, overrides = problem["file"], tuple(problem.get("overrides") or ())
@@ -207,15 +221,16 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
                 "predictor_overrides": list(p.overrides), "upset": upset.to_json(),
                 "threshold": threshold}
         flown[p.name] = {
-            "fn": _fly(out / p.slug / "fn", {**base, "part": "misses"}, model, fn_items,
-                       options, f"{p.name}: ruptures" if progress else None),
-            "fp": _fly(out / p.slug / "fp", {**base, "part": "false alarms",
-                                             "first_seed": first_seed, "seeds": fp_seeds},
+            "fn": _fly(layout.journal(p.slug, "fn").root, {**base, "part": "misses"}, model,
+                       fn_items, options, f"{p.name}: ruptures" if progress else None),
+            "fp": _fly(layout.journal(p.slug, "fp").root,
+                       {**base, "part": "false alarms", "first_seed": first_seed,
+                        "seeds": fp_seeds},
                        model, fp_items, options, f"{p.name}: nominal" if progress else None),
         }
     rows = detection_table(parsed, flown, threshold, summary, max_error_fraction)
     (out / "detection.md").write_text(markdown(rows))  # detection.json last: the done marker
-    write_json(out / "detection.json", {
+    write_json(layout.detection, {
         "test_study": str(study.resolve()), "scenario": scenario, "overrides": list(overrides),
         "upset": upset.to_json(), "threshold": threshold, "p_f_test_study": summary["p_f"],
         "fp_seeds": fp_seeds, "first_seed": first_seed, "force_set_traction": f_trac,

@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import beta
 
+from ..runs.layout import StudyLayout
 from . import paper_reference as paper
 from .loss import DAY, LossParameters, break_even_downtime, relative_loss
 
@@ -415,7 +416,7 @@ def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = rank(rows, params, max_days, measured)
-    paths = {"markdown": out / "ranking.md", "json": out / "ranking.json"}
+    paths = {"markdown": out / "ranking.md", "json": StudyLayout(out).ranking_json}
     paths["markdown"].write_text(markdown(result))
     paths["fp_fn_curve"] = fp_fn_figure(result, out / "fp_fn_curve.png")
     paths["loss_over_downtime"] = loss_figure(result, out / "loss_over_downtime.png")

@@ -5,9 +5,10 @@
 (:mod:`kiteguard.analysis.runs.runner`: local sandboxes or Dask workers, a
 per-run wall-time limit, one record per run in ``DIR/records.jsonl`` as it
 completes; ``--resume`` continues with the seeds not yet recorded, same
-settings required). ``DIR/campaign.json`` holds :func:`statistics` of all
-recorded runs: the controller's acceptance figures (cycle power and duration,
-traction RMS errors, envelope), the runs by status, the direct Monte Carlo
+settings required). ``DIR/campaign.json`` holds the settings, the controller's
+``omega_0r`` the runs flew (a number, for the stages that compare campaigns) and
+:func:`statistics` of all recorded runs: the controller's acceptance figures (cycle power
+and duration, traction RMS errors, envelope), the runs by status, the direct Monte Carlo
 estimates of P(g >= threshold) (g = max ground tether force of the run),
 P(crash) and P(either) with their c.o.v., and the distribution of the
 per-cycle tether-force peaks, whose 0.99 quantile places the paper's
@@ -26,12 +27,12 @@ import numpy as np
 
 from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
 
-from ..awe import TETHER_RUPTURE
+from ..awe import OMEGA_0R, TETHER_RUPTURE, controller_parameter
 from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.executors import AWEModel
+from ..runs.layout import StudyLayout
 from ..runs.outcomes import CRASH, ERROR, TIMEOUT, Batch, Sample
 from ..runs.runner import (
-    CSV_DIR,
     MAX_ERROR_FRACTION,
     Journal,
     clean,
@@ -64,7 +65,9 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
     from kiteguard.orchestrator.scenario import load_scenario
 
     out = Path(out)
-    upset = load_scenario(str(scenario), list(overrides)).upset or TETHER_RUPTURE
+    layout = StudyLayout(out)
+    loaded = load_scenario(str(scenario), list(overrides))
+    upset = loaded.upset or TETHER_RUPTURE
     threshold = upset.threshold if threshold is None else threshold
     settings = {"scenario": str(scenario), "overrides": list(overrides),
                 "first_seed": first_seed, "seeds": seeds, "signal": upset.signal,
@@ -73,7 +76,7 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
                 "timeout_s": options.timeout}
     journal = Journal(out, settings, options.resume)
     model = AWEModel(str(scenario), tuple(overrides), fmu_dir, upset=upset, keep_csv=keep_csv,
-                     csv_dir=str((out / CSV_DIR).resolve()), threshold=threshold,
+                     csv_dir=str(layout.csv.resolve()), threshold=threshold,
                      signals=tuple(signals) if signals else None,
                      execution=options.execution)
     model.check()
@@ -99,7 +102,9 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
     mc = estimate(records, threshold)
     stats = clean({**statistics(records, threshold), "probabilities": mc.summary(),
                    "errors": error_report(records, max_error_fraction)})
-    write_json(out / "campaign.json", {**settings, **stats})
+    # omega_0r beside the settings, not in them: campaigns made before it was recorded resume
+    write_json(layout.campaign, {**settings, OMEGA_0R: controller_parameter(loaded, OMEGA_0R),
+                                 **stats})
     ccdf.write(out, mc.ccdf, threshold, f"{Path(scenario).stem}: {len(records)} runs")
     warn_errors(stats["errors"], str(out))
     return stats

@@ -12,7 +12,10 @@ see :mod:`kiteguard.analysis.runs.runner`):
   ``np.load(f"theta/b{r['batch']:06d}.npy")[r['row']]``;
 - ``levels.json``: the levels finished so far (threshold, p, gamma, c.o.v., counts);
 - ``csv/``: the kept run data (``--keep-csv``), one ``.csv.gz`` per run;
-- ``summary.json``, ``ccdf.json`` and ``ccdf.png``: the result, written at the end.
+- ``summary.json``, ``ccdf.json`` and ``ccdf.png``: the result, written at the end; a study
+  of a scenario records in ``summary.json`` the controller's ``omega_0r`` it flew (a number).
+
+The names are those of :class:`~kiteguard.analysis.runs.layout.StudyLayout`.
 
 Resume: the engine is deterministic given its seed and the outcomes, so a
 resumed study replays it from the start, takes every recorded evaluation from
@@ -35,11 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from ..awe import TETHER_RUPTURE
+from ..awe import OMEGA_0R, TETHER_RUPTURE, controller_parameter
 from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
+from ..runs.layout import StudyLayout
 from ..runs.outcomes import Batch, Evaluator, OnResult, Sample
 from ..runs.runner import (
-    CSV_DIR,
     MAX_ERROR_FRACTION,
     Journal,
     StudyError,
@@ -70,18 +73,19 @@ class RunStore:
     def __init__(self, journal: Journal, max_error_fraction: float = MAX_ERROR_FRACTION) -> None:
         self.journal = journal
         self.out = journal.out
+        self.layout = journal.layout
         self.max_error_fraction = max_error_fraction
         self.levels: list[dict[str, Any]] = []
         self._batch = 0
         self._warned = False
-        (self.out / "theta").mkdir(parents=True, exist_ok=True)
+        self.layout.theta_dir.mkdir(parents=True, exist_ok=True)
 
     def evaluate(self, limit_state: Evaluator, u: np.ndarray, ids: SampleIds,
                  on_result: OnResult | None) -> Batch:
         """Evaluate the rows not yet recorded, record each as it completes."""
         b = self._batch
         self._batch += 1
-        path = self.out / "theta" / f"b{b:06d}.npy"
+        path = self.layout.theta(b)
         if path.exists():
             if not np.array_equal(np.load(path), u):
                 raise StudyError(f"{path}: the replayed batch differs from the stored one")
@@ -100,7 +104,7 @@ class RunStore:
         """Rewrite ``levels.json`` with the levels finished so far; warn about errors."""
         self.levels = [lv for lv in self.levels if lv["index"] < level.index]
         self.levels.append(level.as_dict())
-        write_json(self.out / "levels.json", self.levels)
+        write_json(self.layout.levels, self.levels)
         report = error_report(self.journal.records(), self.max_error_fraction)
         if report["over_limit"] and not self._warned:
             warn_errors(report, f"{self.out} (level {level.index})")
@@ -113,11 +117,14 @@ def run_study(out: Path, limit_state: Evaluator, dimension: int, threshold: floa
               adapt_every: int = 10, proposal: str = DEFAULT_PROPOSAL,
               problem: dict[str, Any] | None = None, resume: bool = False,
               progress: bool = False, max_error_fraction: float = MAX_ERROR_FRACTION,
+              recorded: dict[str, Any] | None = None,
               ) -> tuple[SubsetResult | MonteCarloResult, dict[str, Any]]:
     """Run (or resume) a study in ``out``; returns the result and the written summary.
 
     ``problem`` describes the limit state (stored in the settings, checked on
     resume and copied to the summary, e.g. the exact p_f of a reference problem).
+    ``recorded``: settings a later stage reads, as numbers (a scenario's omega_0r), written
+    to the summary only, so that studies made before they were recorded still resume.
     """
     settings: dict[str, Any] = {"method": method, "dimension": dimension,
                                 "threshold": threshold, "seed": seed,
@@ -143,7 +150,8 @@ def run_study(out: Path, limit_state: Evaluator, dimension: int, threshold: floa
     finally:
         journal.close()
     report = error_report(journal.records(), max_error_fraction)
-    summary = {**result.summary(), "problem": problem or {}, "seed": seed,
+    summary = {**result.summary(), "problem": problem or {}, **(recorded or {}),
+               "seed": seed,
                "n_simulations": result.n_evaluations,
                "n_reused_on_resume": journal.n_reused,
                "n_evaluated_this_session": journal.n_evaluated, "errors": report}
@@ -156,7 +164,7 @@ def run_study(out: Path, limit_state: Evaluator, dimension: int, threshold: floa
     # summary.json last: a study that has one is finished (the pipeline's stage marker)
     ccdf.write(Path(out), result.ccdf, threshold, str((problem or {}).get("name")
                                                        or (problem or {}).get("file", "")))
-    write_json(Path(out) / "summary.json", summary)
+    write_json(StudyLayout(out).summary, summary)
     warn_errors(report, str(out))
     return result, summary
 
@@ -200,6 +208,7 @@ def run_file(path: Path, out: Path, options: ExecutionOptions = DEFAULT_EXECUTIO
     data = yaml.safe_load(Path(path).read_text())
     in_file = {k: data.pop(k) for k in SETTINGS_KEYS if isinstance(data, dict) and k in data}
     model: Any
+    recorded: dict[str, Any] = {}
     if isinstance(data, dict) and "problem" in data:
         name = data.pop("problem")
         delay = float(data.pop("delay_s", 0.0))
@@ -212,12 +221,13 @@ def run_file(path: Path, out: Path, options: ExecutionOptions = DEFAULT_EXECUTIO
     else:
         if keep_csv not in KEEP_CSV:
             raise StudyError(f"keep_csv must be one of {', '.join(KEEP_CSV)}, got {keep_csv!r}")
-        upset = load_scenario(path, list(overrides or ())).upset or TETHER_RUPTURE
+        scenario = load_scenario(path, list(overrides or ()))
+        upset = scenario.upset or TETHER_RUPTURE
         g_star = upset.threshold if threshold is None else threshold
         model = AWEModel(str(path), tuple(overrides or ()),
                          str(fmu_dir) if fmu_dir is not None else None, upset=upset,
                          keep_csv=keep_csv,
-                         csv_dir=str((Path(out) / CSV_DIR).resolve()), threshold=g_star,
+                         csv_dir=str(StudyLayout(out).csv.resolve()), threshold=g_star,
                          signals=tuple(signals) if signals else None,
                          execution=options.execution)
         model.check()
@@ -228,6 +238,7 @@ def run_file(path: Path, out: Path, options: ExecutionOptions = DEFAULT_EXECUTIO
                    "theta_layout": "theta = u.reshape(-1, 3)", "keep_csv": keep_csv,
                    "signals": list(signals) if signals else None,
                    "timeout_s": options.timeout}
+        recorded[OMEGA_0R] = controller_parameter(scenario, OMEGA_0R)
         in_process = False
     settings = {"n_per_level": n_per_level or in_file.get("n_per_level", 1000),
                 "p_s": in_file.get("p_s", 0.1),
@@ -235,7 +246,8 @@ def run_file(path: Path, out: Path, options: ExecutionOptions = DEFAULT_EXECUTIO
                 "adapt_every": adapt_every or in_file.get("adapt_every", 10),
                 "proposal": proposal or in_file.get("proposal", DEFAULT_PROPOSAL),
                 "seed": seed if seed is not None else in_file.get("seed", 0)}
-    common = {"problem": problem, "resume": options.resume, "progress": progress,
+    common = {"problem": problem, "recorded": recorded, "resume": options.resume,
+              "progress": progress,
               "max_error_fraction": max_error_fraction, **settings}
     if in_process:
         return run_study(out, Vectorised(ref.g), dimension, g_star, **common)[1]

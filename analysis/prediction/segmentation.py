@@ -27,6 +27,7 @@ from kiteguard.fmus.monitor.svm import wind_w as wind_in_w
 from kiteguard.orchestrator.upset import Upset
 
 from ..awe import REACTION_SHIFT, TETHER_RUPTURE
+from ..runs.layout import StudyLayout
 
 Columns = Mapping[str, np.ndarray]
 
@@ -88,14 +89,14 @@ def study_upset(folder: str | Path) -> Upset | None:
     kiteguard recorded ``upset`` give only a ``signal``: its maximum above the threshold.
     Step B labels a study's runs by the same rule its estimate used.
     """
-    folder = Path(folder)
-    for name, record_of in (("summary.json", lambda d: d.get("problem") or {}),
-                            ("campaign.json", lambda d: d)):
-        if (folder / name).is_file():
-            data = json.loads((folder / name).read_text())
+    layout = StudyLayout(folder)
+    for path, record_of in ((layout.summary, lambda d: d.get("problem") or {}),
+                            (layout.campaign, lambda d: d)):
+        if path.is_file():
+            data = json.loads(path.read_text())
             record, threshold = record_of(data), data.get("threshold")
             if record.get("signal") is None or threshold is None:
-                raise ValueError(f"{folder / name}: the study names no upset signal and limit "
+                raise ValueError(f"{path}: the study names no upset signal and limit "
                                  "(made before kiteguard recorded them); give them with "
                                  "--upset-signal and --upset-limit")
             upset = (Upset.from_json(record["upset"]) if "upset" in record

@@ -59,6 +59,7 @@ from kiteguard.orchestrator.upset import Upset
 from ..awe import REACTION_SHIFT
 from ..prediction.segmentation import read_csv, study_upset
 from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
+from ..runs.layout import StudyLayout
 from ..runs.outcomes import OK
 from ..runs.runner import StudyError, write_json
 
@@ -79,7 +80,7 @@ PAPER_AIRSPEED = 37.0  # m/s: above it the paper finds an upset likely whatever 
 N_NOMINAL = 500  # nominal runs sampled (one traction sample each) for the airspeed-alpha plane
 MODE_NAMES = {LAUNCH: "launch", TRACTION: "traction", TO_RETRACTION: "to retraction",
               RETRACTION: "retraction", TO_TRACTION: "to traction"}
-MECHANISM_JSON, MECHANISM_MD = "mechanism.json", "mechanism.md"
+MECHANISM_MD = "mechanism.md"  # beside the layout's mechanism.json
 FLOWN = "mechanism_runs"  # the journal of the runs flown again (--fly)
 _TOL = 1e-9  # s: logged times are sums of steps
 
@@ -162,7 +163,7 @@ def measure(cols: Mapping[str, np.ndarray], upset: Upset) -> dict[str, Any] | No
 # ---- a study's records ---------------------------------------------------------------------
 
 def _records(folder: Path) -> list[dict[str, Any]]:
-    path = folder / "records.jsonl"
+    path = StudyLayout(folder).records
     if not path.is_file():
         raise StudyError(f"{folder}: no records.jsonl (not a study, or its raw data were not "
                          "kept)")
@@ -197,7 +198,7 @@ def _fly_missing(study: Path, out: Path, missing: Sequence[int], options: Execut
     upset, threshold = study_threshold(study)
     folder = out / FLOWN
     model = AWEModel(problem["file"], tuple(problem.get("overrides") or ()), fmu_dir,
-                     upset=upset, keep_csv="all", csv_dir=str((folder / "csv").resolve()),
+                     upset=upset, keep_csv="all", csv_dir=str(StudyLayout(folder).csv.resolve()),
                      threshold=threshold, execution=options.execution)
     model.check()
     items = [(key, Sample(u=u), {"test_id": key}) for key, u in ruptures if key in missing]
@@ -286,7 +287,7 @@ def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 def find_evaluation(study: Path) -> Path | None:
     """The evaluation of ``study`` beside it (a pipeline's ``evaluate/``), if its
     detection.json names this study."""
-    table = study.parent / "evaluate" / "detection.json"
+    table = StudyLayout(study.parent).evaluate.detection
     if table.is_file() and Path(json.loads(table.read_text()).get("test_study", "")
                                 ).resolve() == study.resolve():
         return table.parent
@@ -301,7 +302,7 @@ def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None) -> dict[
     if evaluation is None:
         return {"available": False, "reason": "no evaluation of this study (kiteguard "
                                               "evaluate STUDY --out EVAL, then --evaluation EVAL)"}
-    table = json.loads((evaluation / "detection.json").read_text())
+    table = json.loads(StudyLayout(evaluation).detection.read_text())
     upsets = {r["id"]: r["t_upset_s"] for r in rows if r.get("t_upset_s") is not None}
     out: dict[str, Any] = {"available": True, "evaluation": str(evaluation),
                            "predictors": []}
@@ -309,7 +310,7 @@ def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None) -> dict[
     for p in table["predictors"]:
         if p["predictor"] == "none":
             continue
-        journal = evaluation / Predictor(p["predictor"]).slug / "fn" / "records.jsonl"
+        journal = StudyLayout(evaluation).journal(Predictor(p["predictor"]).slug, "fn").records
         if not journal.is_file():
             absent.append(p["predictor"])
             continue
@@ -431,7 +432,7 @@ def run_mechanism(study: str | Path, out: str | Path | None = None,
                                      (points["airspeed_m_s"], points["alpha_deg"]))},
     }
     (target / MECHANISM_MD).write_text(markdown(result))
-    write_json(target / MECHANISM_JSON, result)  # last: the pipeline stage's done marker
+    write_json(StudyLayout(target).mechanism_json, result)  # last: the pipeline stage's done marker
     return result
 
 

@@ -32,11 +32,11 @@ from kiteguard.fmus.monitor.svm import wind_w
 from kiteguard.orchestrator.upset import Upset
 
 from ..avoidance.case_figure import FLAG, TRACES, read_traces, trigger_times
+from ..runs.layout import StudyLayout
 from .mechanism import (
     ACCEL,
     AT_LIMIT,
     BANG_BANG_SWITCHES,
-    MECHANISM_JSON,
     PAPER_AIRSPEED,
     REEL,
     limit_states,
@@ -156,10 +156,11 @@ def _lead_beside(lead: dict[str, Any]) -> list[tuple[str, str, str, str]]:
 def mechanism_section(d: Path) -> str:
     """The mechanism stage: summary, rows, lead times, airspeed over alpha, the paper's."""
     parts = ["<h2 id='mechanism'>Step C: the rupture mechanism</h2>"]
-    result = _json(d / "mechanism" / MECHANISM_JSON)
+    path = StudyLayout(d).mechanism.mechanism_json
+    result = _json(path)
     if result is None:
         return "\n".join(parts + [
-            _missing("the rupture mechanism", f"mechanism/{MECHANISM_JSON}"),
+            _missing("the rupture mechanism", f"{path.parent.name}/{path.name}"),
             _how("Made by the pipeline's mechanism stage (the same kiteguard study command "
                  "continues with it), or by hand from the raw data the study keeps "
                  "(records.jsonl, theta/, csv/): kiteguard mechanism DIR/test_ss --out "
@@ -294,7 +295,7 @@ def case_traces_section(d: Path, upset: Upset) -> str:
     """Figs. w_acc_*, w_v_ro_*, v_w_x_rupture_zoom* from the case stage's two flights."""
     parts = ["<h3>Winch and wind, without and with the avoidance (Figs. w_acc_*, w_v_ro_*, "
              "v_w_x_rupture_zoom*)</h3>"]
-    path = d / "case" / TRACES
+    path = StudyLayout(d).case.root / TRACES
     if not path.is_file():
         return "\n".join(parts + [
             _missing("the case flights' signals", f"case/{TRACES}"),

@@ -41,11 +41,11 @@ from kiteguard.orchestrator.upset import Upset
 
 from ..avoidance import paper_reference as paper
 from ..avoidance.ranking import check_rows, confidence_interval, load_table
-from ..awe import TETHER_RUPTURE
+from ..awe import TETHER_RUPTURE, study_omega_0r
+from ..runs.layout import PIPELINE, POWER, STAGES, SWEEP, StudyLayout
 from .tradeoff import PAPER as PAPER_OMEGA
-from .tradeoff import REFERENCE_OMEGA, omega_of
+from .tradeoff import REFERENCE_OMEGA
 
-PIPELINE_JSON = "pipeline.json"
 REPORT_HTML = "report.html"
 NOT_RUN = "not run yet"
 Z = 2.0
@@ -166,12 +166,6 @@ def _differs(lo: float, hi: float, printed: float) -> bool:
     return hi < printed - PRINTED or lo > printed + PRINTED
 
 
-def _omega_of_folder(folder: Path, overrides: Sequence[str]) -> float:
-    """omega_0r of a ``w<omega>`` stage folder (the layout's name), else its overrides'."""
-    match = re.fullmatch(r"w([0-9.eE+-]+)", folder.name)
-    return float(match.group(1)) if match else omega_of(list(overrides))
-
-
 # ---- settings ------------------------------------------------------------------------------
 
 def settings_section(d: Path, pipeline: dict[str, Any]) -> str:
@@ -185,12 +179,12 @@ def settings_section(d: Path, pipeline: dict[str, Any]) -> str:
         rows = _flatten(pipeline.get(key) or {})
         parts.append(f"<div><h3>{title}</h3>"
                      + (_table(("key", "value"), rows, left=(0, 1)) if rows
-                        else _missing(title, f"{PIPELINE_JSON}: {key}")) + "</div>")
+                        else _missing(title, f"{PIPELINE}: {key}")) + "</div>")
     parts.append("</div>")
     parts.append("<h3>Stages</h3>")
-    stages = (_json(d / "stages.json") or {}).get("stages")
+    stages = (_json(StudyLayout(d).stages) or {}).get("stages")
     if not stages:
-        return "\n".join(parts + [_missing("stages", "stages.json")])
+        return "\n".join(parts + [_missing("stages", STAGES)])
     rows, total = [], 0.0
     for s in stages:
         done = s.get("status") == "done" and (d / str(s.get("folder", ""))).exists()
@@ -210,20 +204,20 @@ def settings_section(d: Path, pipeline: dict[str, Any]) -> str:
 
 def sweep_points(d: Path) -> list[dict[str, Any]]:
     """One row per ``sweep/w*`` study: omega_0r, p_f, c.o.v., runs, ruptures, and its power."""
+    layout = StudyLayout(d)
     campaigns = {}
-    for folder in sorted((d / "power").glob("w*")):
-        campaign = _json(folder / "campaign.json")
+    for power in layout.omega_studies(POWER):
+        campaign = _json(power.campaign)
         if campaign is not None:
-            omega = _omega_of_folder(folder, campaign.get("overrides") or [])
-            campaigns[round(omega, 9)] = campaign
+            campaigns[round(study_omega_0r(campaign), 9)] = campaign
     points = []
-    for folder in sorted((d / "sweep").glob("w*")):
-        summary = _json(folder / "summary.json")
+    for sweep in layout.omega_studies(SWEEP):
+        summary = _json(sweep.summary)
         if summary is None:
             continue
-        omega = _omega_of_folder(folder, summary.get("problem", {}).get("overrides") or [])
+        omega = study_omega_0r(summary)
         campaign = campaigns.get(round(omega, 9))
-        point = {"omega_0r": omega, "folder": folder, "p_f": summary["p_f"],
+        point = {"omega_0r": omega, "folder": sweep.root, "p_f": summary["p_f"],
                  "cov": summary.get("cov"), "runs": summary.get("n_evaluations"),
                  "ruptures": summary.get("n_failure_evaluations"),
                  "crashes": summary.get("n_crashes"), "threshold": summary.get("threshold"),
@@ -396,7 +390,9 @@ def sweep_section(d: Path, points: Sequence[dict[str, Any]], omega_ref: float,
 def studies_section(d: Path) -> str:
     """The training and test subset simulations beside the paper's."""
     parts = ["<h2 id='studies'>Step A: training and test studies</h2>"]
-    summaries = {name: _json(d / name / "summary.json") for name in ("train_ss", "test_ss")}
+    layout = StudyLayout(d)
+    summaries = {"train_ss": _json(layout.train_ss.summary),
+                 "test_ss": _json(layout.test_ss.summary)}
     rows = [(name, s.get("seed"), f"{s['p_f']:.3g}", _g(s.get("cov"), 2), s["n_evaluations"],
              s["n_failure_samples"], s["n_failure_evaluations"])
             for name, s in summaries.items() if s is not None]
@@ -550,7 +546,7 @@ Detection = tuple[list[dict[str, Any]], dict[str, Any]]
 
 def detection_rows(d: Path) -> Detection | None:
     """The evaluation's rows (with kind, margin, paper row, intervals) and its header."""
-    path = d / "evaluate" / "detection.json"
+    path = StudyLayout(d).evaluate.detection
     if not path.is_file():
         return None
     rows, _ = load_table(path)
@@ -670,12 +666,14 @@ def ranking_section(d: Path) -> str:
     """The rankings with the paper's and with our loss inputs, their figures."""
     parts = ["<h2 id='ranking'>Step C: loss over downtime</h2>"]
     fp_fn_shown = None
-    for folder, title in (("ranking", "With the paper's loss inputs"),
-                          ("ranking_measured", "With our measured inputs")):
+    for measured, title in ((False, "With the paper's loss inputs"),
+                            (True, "With our measured inputs")):
+        ranking = StudyLayout(d).ranking(measured)
+        folder = ranking.root.name
         parts.append(f"<h3>{title} (<code>{folder}/</code>)</h3>")
-        result = _json(d / folder / "ranking.json")
+        result = _json(ranking.ranking_json)
         if result is None:
-            parts.append(_missing(title.lower(), f"{folder}/ranking.json"))
+            parts.append(_missing(title.lower(), f"{folder}/{ranking.ranking_json.name}"))
             continue
         lp = result["loss_parameters"]
         p_em = ("each predictor's measured P_em" if result["measured_p_em"]
@@ -685,10 +683,10 @@ def ranking_section(d: Path) -> str:
                      "</p>")
         parts.append(_beside([("lowest loss over downtime", _spans(result["lowest_loss"]),
                                _spans(result["paper_lowest_loss"]), _ranking_sentence(result))]))
-        figures = [_img_file(d / folder / "loss_over_downtime.png", "loss over downtime",
+        figures = [_img_file(ranking.root / "loss_over_downtime.png", "loss over downtime",
                              "L / E_pc over the downtime after a rupture: the paper's (left), "
                              "ours (right).")]
-        fp_fn = d / folder / "fp_fn_curve.png"
+        fp_fn = ranking.root / "fp_fn_curve.png"
         if fp_fn.is_file() and fp_fn.read_bytes() != fp_fn_shown:
             fp_fn_shown = fp_fn.read_bytes()
             figures.append(_img(fp_fn_shown, "fp fn curve",
@@ -701,7 +699,7 @@ def ranking_section(d: Path) -> str:
 def case_section(d: Path, rows: Sequence[dict[str, Any]] | None) -> str:
     """The case figure: one test rupture flown without and with the avoidance."""
     parts = ["<h2 id='case'>Step C: one rupture, without and with the avoidance</h2>"]
-    case = _json(d / "case" / "case.json")
+    case = _json(StudyLayout(d).case.case_json)
     if case is None or not (d / "case" / "case.png").is_file():
         return "\n".join(parts + [_missing("the case figure", "case/case.png, case/case.json")])
     verdict = "avoided" if case.get("avoided") else "not avoided"
@@ -723,7 +721,7 @@ def case_section(d: Path, rows: Sequence[dict[str, Any]] | None) -> str:
 
 def is_study(directory: str | Path) -> bool:
     """Whether ``directory`` is a ``kiteguard study`` output (it has a pipeline.json)."""
-    return (Path(directory) / PIPELINE_JSON).is_file()
+    return StudyLayout(directory).pipeline.is_file()
 
 
 def _upset_line(upset: dict[str, Any] | None) -> str:
@@ -745,9 +743,9 @@ def render(directory: str | Path) -> str:
     from .mechanism_report import case_traces_section, mechanism_section
 
     d = Path(directory)
-    pipeline = _json(d / PIPELINE_JSON)
+    pipeline = _json(StudyLayout(d).pipeline)
     if pipeline is None:
-        raise FileNotFoundError(f"{d}: no {PIPELINE_JSON} (not a study directory)")
+        raise FileNotFoundError(f"{d}: no {PIPELINE} (not a study directory)")
     settings = pipeline.get("pipeline") or {}
     omega_ref = float(settings.get("reference_omega_0r", REFERENCE_OMEGA))
     points = sweep_points(d)
@@ -759,7 +757,7 @@ def render(directory: str | Path) -> str:
         q99 = ref["peak_q99_N"] / force_set - 1
     features = [r["feature"] for r in _features(d / "model")] \
         if (d / "model" / "features.csv").is_file() else []
-    train = _json(d / "train_ss" / "summary.json")
+    train = _json(StudyLayout(d).train_ss.summary)
     sections = [
         settings_section(d, pipeline),
         sweep_section(d, points, omega_ref,

@@ -4,9 +4,9 @@ reliability.
 
 A point of a profile is one subset-simulation study (its ``summary.json``: p_f and c.o.v.
 of a rupture per pumping cycle) and one Monte Carlo campaign (its ``campaign.json``: the
-mean power of its pumping cycles) at the same omega_0r, read from the studies' own
-settings. Gains and probability ratios are taken against the reference omega_0r of each
-profile (0.05 rad/s, the paper's).
+mean power of its pumping cycles) at the same omega_0r, the number each of them records
+(:func:`..awe.study_omega_0r`). Gains and probability ratios are taken against the
+reference omega_0r of each profile (0.05 rad/s, the paper's).
 
     kiteguard tradeoff --out DIR PROFILE=SS_DIR:MC_DIR [...]
 
@@ -20,10 +20,12 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from ..awe import study_omega_0r
+from ..runs.layout import StudyLayout
+
 REFERENCE_OMEGA = 0.05  # rad/s, the paper's omega_0r
 PAPER = {0.05: (0.0, 2e-7), 0.075: (0.28, 1.9e3 * 2e-7), 0.1: (0.33, 1.3e4 * 2e-7)}
 """The paper's points: omega_0r -> (relative power gain, p_f per cycle)."""
-_OMEGA_KEY = "components.controller.parameters.omega_0r="
 
 
 @dataclass(frozen=True)
@@ -39,22 +41,13 @@ class Point:
     cycles: int
 
 
-def omega_of(overrides: list[str]) -> float:
-    """The omega_0r a study ran at: its override, else the controller's default."""
-    for text in overrides:
-        if text.startswith(_OMEGA_KEY):
-            return float(text[len(_OMEGA_KEY):])
-    return REFERENCE_OMEGA
-
-
 def point(profile: str, ss_dir: Path, mc_dir: Path) -> Point:
     """The point of a subset simulation and a campaign run at the same omega_0r."""
-    summary = json.loads((Path(ss_dir) / "summary.json").read_text())
-    campaign = json.loads((Path(mc_dir) / "campaign.json").read_text())
-    omega = omega_of(summary["problem"]["overrides"])
-    if not math.isclose(omega, omega_of(campaign["overrides"])):
-        raise ValueError(f"{ss_dir} ran at omega_0r {omega}, {mc_dir} at "
-                         f"{omega_of(campaign['overrides'])}")
+    summary = json.loads(StudyLayout(ss_dir).summary.read_text())
+    campaign = json.loads(StudyLayout(mc_dir).campaign.read_text())
+    omega, omega_mc = study_omega_0r(summary), study_omega_0r(campaign)
+    if not math.isclose(omega, omega_mc):
+        raise ValueError(f"{ss_dir} ran at omega_0r {omega}, {mc_dir} at {omega_mc}")
     power, cycles = campaign["cycle_power_W"], campaign["cycles"]
     return Point(profile, omega, summary["p_f"], summary["cov"], power["mean"],
                  power["std"] / math.sqrt(cycles) if cycles else math.nan, cycles)

@@ -9,7 +9,8 @@ study), the study's own fields (level, chain, seed, ...), and the outcome:
 summary fields). :func:`run_ensemble` takes every evaluation it finds there and
 evaluates only the others, so a study killed at any moment and resumed ends
 with the same records, each id exactly once: a killed evaluation is re-run, a
-recorded one never is. A last line cut by a kill is dropped on resume.
+recorded one never is. A last line cut by a kill is dropped on resume. The file names are
+those of :class:`.layout.StudyLayout`.
 """
 
 from __future__ import annotations
@@ -24,11 +25,9 @@ from pathlib import Path
 from typing import IO, Any
 
 from .execution import ExecutionOptions
+from .layout import StudyLayout
 from .outcomes import ERROR, TIMEOUT, VALID, Evaluator, OnResult, Outcome, Sample, complete
 
-RECORDS = "records.jsonl"
-SETTINGS = "settings.json"
-CSV_DIR = "csv"  # study-directory folder of the kept run data
 MAX_ERROR_FRACTION = 0.01
 """Default limit of the share of evaluations without information (errors, time-outs)."""
 
@@ -60,11 +59,12 @@ class Journal:
 
     def __init__(self, out: Path, settings: dict[str, Any], resume: bool = False) -> None:
         self.out = Path(out)
+        self.layout = StudyLayout(self.out)
         self.settings = json.loads(json.dumps(clean(settings)))
         self.done: dict[int, dict[str, Any]] = {}
         self.n_reused = 0
         self.n_evaluated = 0
-        stored = self.out / SETTINGS
+        stored = self.layout.settings
         if stored.exists():
             if not resume:
                 raise StudyError(f"{self.out} holds a study already; resume it or choose "
@@ -73,10 +73,10 @@ class Journal:
             if old != self.settings:
                 raise StudyError(f"{self.out}: settings differ from the stored study: "
                                  f"{old} != {self.settings}")
-            self._load(self.out / RECORDS)
+            self._load(self.layout.records)
         self.out.mkdir(parents=True, exist_ok=True)
         write_json(stored, self.settings)
-        self._log: IO[str] = (self.out / RECORDS).open("a")
+        self._log: IO[str] = self.layout.records.open("a")
 
     def _load(self, records: Path) -> None:
         """Read the finished records; drop a last line cut by a kill."""
