@@ -18,7 +18,16 @@ from pathlib import Path
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.scenario import EXECUTIONS
 
-from .generation.subset import DEFAULT_PROPOSAL, PROPOSALS, TooManyErrors
+from .avoidance import FP_SEEDS, NOMINAL_FIRST_SEED, PAPER_MARGINS
+from .generation.subset import (
+    ADAPT_EVERY,
+    DEFAULT_PROPOSAL,
+    MAX_LEVELS,
+    N_PER_LEVEL,
+    PROPOSALS,
+    TooManyErrors,
+)
+from .prediction import N_COMPONENTS
 from .runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from .runs.executors import KEEP_CSV
 from .runs.rundata import KEPT_SIGNALS
@@ -112,16 +121,17 @@ def add_ss(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     _runner_args(p)
     p.add_argument("--seed", type=int, default=None, help="seed of the study (default: file or 0)")
     p.add_argument("--n-per-level", type=int, default=None,
-                   help="samples per level (default: file or 1000)")
+                   help=f"samples per level (default: file or {N_PER_LEVEL})")
     p.add_argument("--max-levels", type=int, default=None,
-                   help="stop after this many levels (default: file or 20)")
+                   help=f"stop after this many levels (default: file or {MAX_LEVELS})")
     p.add_argument("--threshold", type=float, default=None,
                    help="failure threshold of g (default: the scenario's upset limit, 2000 N "
                         "of the tether force at the aircraft unless it says otherwise; or the "
                         "problem's)")
     p.add_argument("--adapt-every", type=int, default=None, metavar="CHAINS",
                    help="chains per adaptation group, which run together as one batch (default: "
-                        "file or 10; with many workers use at least the number of workers)")
+                        f"file or {ADAPT_EVERY}; with many workers use at least the number of "
+                        "workers)")
     p.add_argument("--proposal", choices=PROPOSALS, default=None,
                    help="MCMC proposal: mma (modified Metropolis, the paper's) or acs "
                         f"(adaptive conditional sampling) (default: file or {DEFAULT_PROPOSAL})")
@@ -145,7 +155,7 @@ def add_mc(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def _add_ranking(sub: argparse._SubParsersAction) -> None:
-    from .avoidance.loss import LossParameters
+    from .avoidance.loss import MAX_DOWNTIME_DAYS, LossParameters
 
     default = LossParameters()  # the paper's Table param_ranges
     p = sub.add_parser("ranking", help="rank predictors by misses, false alarms and loss (step C)",
@@ -172,8 +182,8 @@ def _add_ranking(sub: argparse._SubParsersAction) -> None:
                         f"{default.t_pc:g})")
     p.add_argument("--e-misc", type=float, default=default.E_misc,
                    help=f"further cost of a miss, J (default: the paper's {default.E_misc:g})")
-    p.add_argument("--max-days", type=float, default=90.0,
-                   help="end of the downtime axis, d (default 90)")
+    p.add_argument("--max-days", type=float, default=MAX_DOWNTIME_DAYS,
+                   help=f"end of the downtime axis, d (default {MAX_DOWNTIME_DAYS:g})")
 
 
 def _add_case_figure(sub: argparse._SubParsersAction) -> None:
@@ -282,10 +292,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="none, threshold:Q (F_t > (1 + Q) F_set,traction), extrapolated:Q:T "
                         "(the same on F_t + T dF_t/dt) or svm:MODEL_DIR; repeat for several "
                         "(default: the paper's threshold:0.08 ... 0.16)")
-    p.add_argument("--fp-seeds", type=int, default=200,
-                   help="nominal cycles flown for the false alarms (default 200; the paper 2e4)")
-    p.add_argument("--first-seed", type=int, default=1_000_000,
-                   help="first seed of the nominal cycles (default 1000000)")
+    p.add_argument("--fp-seeds", type=int, default=FP_SEEDS,
+                   help=f"nominal cycles flown for the false alarms (default {FP_SEEDS}; the "
+                        "paper 2e4)")
+    p.add_argument("--first-seed", type=int, default=NOMINAL_FIRST_SEED,
+                   help=f"first seed of the nominal cycles (default {NOMINAL_FIRST_SEED})")
     _execution_args(p)
     _fmu_dir_arg(p)
 
@@ -342,9 +353,9 @@ def _parser() -> argparse.ArgumentParser:
                                    "model_path parameter.")
     p.add_argument("study_dir", type=Path, help="folder with result CSVs (searched recursively)")
     p.add_argument("--out", type=Path, required=True, help="model directory")
-    p.add_argument("--components", type=int, default=1000,
-                   help="Nystroem components of the final RBF SVM (default 1000; its fit needs "
-                        "about 24 B per balanced vector and component)")
+    p.add_argument("--components", type=int, default=N_COMPONENTS,
+                   help=f"Nystroem components of the final RBF SVM (default {N_COMPONENTS}; its "
+                        "fit needs about 24 B per balanced vector and component)")
     p.add_argument("--jobs", type=int, default=2,
                    help="threads for the feature selection (default 2)")
     p.add_argument("--window", type=float, default=None, help="window length in s (default 5)")
@@ -481,7 +492,7 @@ def _mc(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from .avoidance.evaluate import PAPER_MARGINS, evaluate, markdown
+    from .avoidance.evaluate import evaluate, markdown
 
     specs = args.predictor or [f"threshold:{q}" for q in PAPER_MARGINS]
     rows = evaluate(args.test_study, args.out, specs, args.fp_seeds, args.first_seed,

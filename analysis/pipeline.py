@@ -40,12 +40,12 @@ import platform
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from kiteguard.fmus.common.vehicle import ALPHA_MAX, REEL_SPEED_MAX
+from kiteguard.fmus.common.vehicle import ALPHA_MAX, OMEGA_0R, REEL_SPEED_MAX
 from kiteguard.orchestrator.errors import Problem, ScenarioError
 from kiteguard.orchestrator.upset import Upset
 
@@ -68,24 +68,37 @@ UPSET_KINDS: dict[str, Upset] = {
 no stall model: 'stall' is alpha beyond the aero fit (9 deg); 'crash' is z_O >= 0 (the
 ground), which also ends the run as a crash."""
 
-DEFAULTS: dict[str, Any] = {
-    "description": "", "overrides": [], "upset": {"kind": "rupture"},
-    "omega_0r": [0.025, 0.05, 0.075, 0.1], "reference_omega_0r": 0.05,
-    "sweep": {"seed": 0, "n_per_level": 500, "max_levels": 12},
-    "power": {"run": True, "scenario": "endurance", "overrides": [], "seeds": 20,
-              "first_seed": 1, "stop_time": 1800.0},
-    "train_study": {"seed": 10, "n_per_level": 500, "max_levels": 12},
-    "test_study": {"seed": 11, "n_per_level": 500, "max_levels": 12},
-    "training": {"window": 5.0, "window_shift": 6.0, "reaction_shift": 0.2,
-                 "components": 1000},
-    "false_alarms": {"cycles": 20000, "first_seed": 1_000_000},
-    "predictors": ["threshold:0.08", "threshold:0.1", "threshold:0.12", "threshold:0.14",
-                   "threshold:0.16", "svm"],
-    "case": {},
-    "loss": {"p_f": 2e-7, "P_em": 400.0, "P_pc": 3900.0, "t_pc": 150.0, "E_misc": 0.0,
-             "max_days": 90.0},
-}
-"""Paper-scale settings of every key a pipeline file leaves out."""
+def defaults() -> dict[str, Any]:
+    """Paper-scale settings of every key a pipeline file leaves out.
+
+    Each value that has a definition elsewhere is read from it: the reference omega_0r
+    (the controller's), the window and reaction shift (``Segmentation``), the first
+    false-alarm seed (step C's), the loss inputs (the paper's, ``LossParameters``). The
+    window shift is the pipeline's own: windows every 6 s do not overlap, a 30th of the
+    segments of the overlapping 0.2 s that ``Segmentation`` defaults to.
+    """
+    from .avoidance import NOMINAL_FIRST_SEED, PAPER_MARGINS
+    from .avoidance.loss import MAX_DOWNTIME_DAYS, LossParameters
+    from .prediction import N_COMPONENTS
+    from .prediction.segmentation import Segmentation
+
+    segmentation = Segmentation()
+    return {
+        "description": "", "overrides": [], "upset": {"kind": "rupture"},
+        "omega_0r": [0.025, 0.05, 0.075, 0.1], "reference_omega_0r": OMEGA_0R,
+        "sweep": {"seed": 0, "n_per_level": 500, "max_levels": 12},
+        "power": {"run": True, "scenario": "endurance", "overrides": [], "seeds": 20,
+                  "first_seed": 1, "stop_time": 1800.0},
+        "train_study": {"seed": 10, "n_per_level": 500, "max_levels": 12},
+        "test_study": {"seed": 11, "n_per_level": 500, "max_levels": 12},
+        "training": {"window": segmentation.window, "window_shift": 6.0,
+                     "reaction_shift": segmentation.reaction_shift,
+                     "components": N_COMPONENTS},
+        "false_alarms": {"cycles": 20000, "first_seed": NOMINAL_FIRST_SEED},
+        "predictors": [*(f"threshold:{q:g}" for q in PAPER_MARGINS), "svm"],
+        "case": {},
+        "loss": {**asdict(LossParameters()), "max_days": MAX_DOWNTIME_DAYS},
+    }
 
 
 def builtin_pipelines() -> dict[str, Path]:
@@ -135,7 +148,7 @@ def load_pipeline(path: str | Path, scale: str = PAPER_SCALE,
     if scale != PAPER_SCALE and scale not in scales:
         raise ScenarioError([Problem(file, f"no scale {scale!r}: the file defines "
                                      f"{', '.join([PAPER_SCALE, *scales])}", key="scales")])
-    resolved = _merge(_merge(DEFAULTS, data), scales.get(scale, {}))
+    resolved = _merge(_merge(defaults(), data), scales.get(scale, {}))
     try:
         upset = resolve_upset(resolved["upset"])
     except ValueError as exc:

@@ -52,10 +52,9 @@ from ..runs.runner import (
     run_ensemble,
     write_json,
 )
+from . import FP_SEEDS, NOMINAL_FIRST_SEED
 
 MONITOR = "components.monitor."
-PAPER_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
-"""The paper's threshold predictors F_t,set + 8 .. 16 %."""
 
 
 @dataclass(frozen=True)
@@ -170,7 +169,7 @@ def _fly(journal_dir: Path, settings: dict[str, Any], model: Any,
 
 
 def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
-             fp_seeds: int = 200, first_seed: int = 1_000_000,
+             fp_seeds: int = FP_SEEDS, first_seed: int = NOMINAL_FIRST_SEED,
              options: ExecutionOptions = DEFAULT_EXECUTION, fmu_dir: str | None = None,
              progress: bool = False,
              max_error_fraction: float = MAX_ERROR_FRACTION) -> list[dict[str, Any]]:

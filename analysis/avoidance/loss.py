@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 DAY = 86400.0  # s
+MAX_DOWNTIME_DAYS = 90.0  # d, end of the downtime axis (the paper's Fig. loss_over_downtime)
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,13 @@ import numpy as np
 from scipy.stats import beta
 
 from . import paper_reference as paper
-from .loss import DAY, LossParameters, break_even_downtime, relative_loss
+from .loss import (
+    DAY,
+    MAX_DOWNTIME_DAYS,
+    LossParameters,
+    break_even_downtime,
+    relative_loss,
+)
 
 TABLE_DOWNTIMES_DAYS = (1.0, 7.0, 30.0, 90.0)
 """Downtimes (d) the markdown table and the JSON's ranking give L / E_pc at."""
@@ -201,7 +207,7 @@ def _interval(row: dict[str, Any], key: str) -> list[float] | None:
 
 
 def rank(rows: Sequence[dict[str, Any]], params: LossParameters = paper.LOSS_PARAMETERS,
-         max_days: float = 90.0, measured: bool = False) -> dict[str, Any]:
+         max_days: float = MAX_DOWNTIME_DAYS, measured: bool = False) -> dict[str, Any]:
     """The ranking of a detection table: every row with its intervals, losses and paper row.
 
     ``params``: the loss inputs (default the paper's); ``measured``: each row's own
@@ -409,7 +415,7 @@ def loss_figure(result: dict[str, Any], path: Path) -> Path:
 
 
 def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,
-          params: LossParameters = paper.LOSS_PARAMETERS, max_days: float = 90.0,
+          params: LossParameters = paper.LOSS_PARAMETERS, max_days: float = MAX_DOWNTIME_DAYS,
           measured: bool = False) -> dict[str, Path]:
     """Rank ``rows`` and write ranking.json, ranking.md and the two figures into ``out_dir``."""
     out = Path(out_dir)

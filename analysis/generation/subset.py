@@ -70,6 +70,10 @@ from ..runs.outcomes import Batch, LimitState, OnResult
 
 PROPOSALS = ("mma", "acs")
 DEFAULT_PROPOSAL = "acs"
+N_PER_LEVEL = 1000  # samples per level
+P_S = 0.1  # conditional probability of a level (the paper's p_0)
+MAX_LEVELS = 20
+ADAPT_EVERY = 10  # chains per adaptation group
 
 
 @dataclass
@@ -340,8 +344,9 @@ class _Runner:
 
 
 def subset_simulation(limit_state: LimitState, dimension: int, threshold: float,
-                      n_per_level: int = 1000, p_s: float = 0.1, seed: int = 0,
-                      max_levels: int = 20, adapt_every: int = 10, spread0: float = 0.6,
+                      n_per_level: int = N_PER_LEVEL, p_s: float = P_S, seed: int = 0,
+                      max_levels: int = MAX_LEVELS, adapt_every: int = ADAPT_EVERY,
+                      spread0: float = 0.6,
                       target_acceptance: float = 0.44, proposal: str = DEFAULT_PROPOSAL,
                       recorder: Recorder | None = None, progress: bool = False) -> SubsetResult:
     """Estimate ``P(g(U) >= threshold or crash)``, ``U ~ N(0, I_d)``, by subset simulation.

@@ -52,7 +52,11 @@ from ..runs.runner import (
 )
 from . import ccdf
 from .subset import (
+    ADAPT_EVERY,
     DEFAULT_PROPOSAL,
+    MAX_LEVELS,
+    N_PER_LEVEL,
+    P_S,
     Level,
     MonteCarloResult,
     SampleIds,
@@ -108,9 +112,9 @@ class RunStore:
 
 
 def run_study(out: Path, limit_state: Evaluator, dimension: int, threshold: float,
-              method: str = "subset", n_per_level: int = 1000, p_s: float = 0.1,
-              n_samples: int = 10_000, seed: int = 0, max_levels: int = 20,
-              adapt_every: int = 10, proposal: str = DEFAULT_PROPOSAL,
+              method: str = "subset", n_per_level: int = N_PER_LEVEL, p_s: float = P_S,
+              n_samples: int = 10_000, seed: int = 0, max_levels: int = MAX_LEVELS,
+              adapt_every: int = ADAPT_EVERY, proposal: str = DEFAULT_PROPOSAL,
               problem: dict[str, Any] | None = None, resume: bool = False,
               progress: bool = False, max_error_fraction: float = MAX_ERROR_FRACTION,
               ) -> tuple[SubsetResult | MonteCarloResult, dict[str, Any]]:
@@ -229,10 +233,10 @@ def run_file(path: Path, out: Path, options: ExecutionOptions = DEFAULT_EXECUTIO
                    "signals": list(signals) if signals else None,
                    "timeout_s": options.timeout}
         in_process = False
-    settings = {"n_per_level": n_per_level or in_file.get("n_per_level", 1000),
-                "p_s": in_file.get("p_s", 0.1),
-                "max_levels": max_levels or in_file.get("max_levels", 20),
-                "adapt_every": adapt_every or in_file.get("adapt_every", 10),
+    settings = {"n_per_level": n_per_level or in_file.get("n_per_level", N_PER_LEVEL),
+                "p_s": in_file.get("p_s", P_S),
+                "max_levels": max_levels or in_file.get("max_levels", MAX_LEVELS),
+                "adapt_every": adapt_every or in_file.get("adapt_every", ADAPT_EVERY),
                 "proposal": proposal or in_file.get("proposal", DEFAULT_PROPOSAL),
                 "seed": seed if seed is not None else in_file.get("seed", 0)}
     common = {"problem": problem, "resume": options.resume, "progress": progress,

@@ -43,6 +43,7 @@ from sklearn.utils.validation import check_is_fitted
 from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS, extract, feature_names
 from kiteguard.fmus.monitor.svm import SvmModel, fold_weights, rbf_decision, square_norms
 
+from . import N_COMPONENTS
 from .selection import Selection, forward_select, rbf_pipeline
 from .surrogate import best_threshold
 
@@ -165,7 +166,7 @@ class NystroemSVM(ClassifierMixin, BaseEstimator):
     the monitor reproduces it bit for bit. Labels must be -1 (upset) and +1 (nominal).
     """
 
-    def __init__(self, n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
+    def __init__(self, n_components: int = N_COMPONENTS, gamma: float | None = None, C: float = 1.0,
                  k_neighbors: int = 5, ridge: float = 1e-9, random_state: int = 0) -> None:
         self.n_components = n_components
         self.gamma = gamma
@@ -249,7 +250,7 @@ class BestMccCut(ClassifierMixin, BaseEstimator):
 def make_predictor(signals: Sequence[str], sample_rate: float, *,
                    taus: Sequence[int] = DEFAULT_TAUS, f_high: float = DEFAULT_F_HIGH,
                    n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
-                   n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
+                   n_components: int = N_COMPONENTS, gamma: float | None = None, C: float = 1.0,
                    seed: int = 0, n_jobs: int | None = None, verbose: bool = False
                    ) -> Pipeline:
     """The unfitted predictor: features -> forward selection -> SVM with its MCC cut.

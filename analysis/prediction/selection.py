@@ -33,6 +33,7 @@ from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, cross
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import LinearSVC
 
+from . import N_COMPONENTS
 from .surrogate import balance_fold, cv_candidate_mcc
 
 MCC = make_scorer(matthews_corrcoef)
@@ -83,7 +84,7 @@ class MahalanobisSMOTE(SMOTE):
         return np.vstack([X, synthetic]), y_res
 
 
-def rbf_pipeline(seed: int = 0, gamma: float | None = None, n_components: int = 1000,
+def rbf_pipeline(seed: int = 0, gamma: float | None = None, n_components: int = N_COMPONENTS,
                  C: float = 1.0, k_neighbors: int = 5, ridge: float = 1e-9) -> Pipeline:
     """Mahalanobis SMOTE -> StandardScaler -> Nystroem RBF map -> LinearSVC.
 

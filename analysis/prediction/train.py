@@ -41,6 +41,7 @@ from sklearn.pipeline import Pipeline
 from kiteguard.fmus.monitor.features import DEFAULT_F_HIGH, DEFAULT_TAUS
 from kiteguard.fmus.monitor.svm import SvmModel, load_model, save_model
 
+from . import N_COMPONENTS
 from .predictor import export, make_predictor, stack_windows
 from .segmentation import DEFAULT_SIGNALS, Segmentation, Signal, segment_runs, study_upset
 from .selection import Selection, cv_splits
@@ -105,7 +106,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
           out_dir: str | Path, *, groups: np.ndarray | None = None,
           taus: Sequence[int] = DEFAULT_TAUS, f_high: float = DEFAULT_F_HIGH,
           n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
-          n_components: int = 1000, gamma: float | None = None, C: float = 1.0,
+          n_components: int = N_COMPONENTS, gamma: float | None = None, C: float = 1.0,
           holdout_folds: int = 5, seed: int = 0, n_jobs: int | None = None,
           memory_limit: float | None = None,
           metadata: Mapping[str, Any] | None = None, progress: bool = False) -> TrainResult:

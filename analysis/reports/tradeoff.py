@@ -20,7 +20,9 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-REFERENCE_OMEGA = 0.05  # rad/s, the paper's omega_0r
+from kiteguard.fmus.common.vehicle import OMEGA_0R
+
+REFERENCE_OMEGA = OMEGA_0R  # rad/s, the paper's omega_0r, the controller's default
 PAPER = {0.05: (0.0, 2e-7), 0.075: (0.28, 1.9e3 * 2e-7), 0.1: (0.33, 1.3e4 * 2e-7)}
 """The paper's points: omega_0r -> (relative power gain, p_f per cycle)."""
 _OMEGA_KEY = "components.controller.parameters.omega_0r="

@@ -86,6 +86,7 @@ TETHER_DIAMETER = 0.0025  # m
 TETHER_DRAG_COEFFICIENT = 1.2
 RUPTURE_FORCE = 2000.0  # N, tether tension above which the tether breaks
 TRACTION_FORCE_SET = 0.8 * RUPTURE_FORCE  # N, the paper's traction set point, 20 % below
+OMEGA_0R = 0.05  # rad/s, the paper's reference bandwidth of the path rotation
 
 # --- winch -----------------------------------------------------------------------------
 

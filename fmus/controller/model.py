@@ -64,6 +64,7 @@ from ..common.vehicle import (
     ALPHA_MIN,
     DRUM_RADIUS,
     MASS,
+    OMEGA_0R,
     REEL_SPEED_MIN,
     TRACTION_FORCE_SET,
 )
@@ -165,7 +166,7 @@ class PumpingCycleController(Ports):
                   minimum=0.0, maximum=math.pi / 2),
         Parameter("phi_set", 30.0 * DEG, "rad", "path elevation in traction",
                   minimum=0.0, maximum=math.pi / 2),
-        Parameter("omega_0r", 0.05, "rad/s", "bandwidth of the path rotation",
+        Parameter("omega_0r", OMEGA_0R, "rad/s", "bandwidth of the path rotation",
                   minimum=1e-4, maximum=10.0),
         Parameter("tether_length_max", 800.0, "m", "tether length that ends the traction",
                   minimum=1.0, maximum=1e4),

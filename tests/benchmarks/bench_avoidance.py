@@ -25,6 +25,7 @@ import json
 
 import numpy as np
 
+from kiteguard.analysis.avoidance import NOMINAL_FIRST_SEED as FIRST_SEED
 from kiteguard.analysis.awe import awe_observers
 from kiteguard.fmus.common.vehicle import (
     REEL_ACCEL_LIMIT,
@@ -36,7 +37,6 @@ from kiteguard.fmus.tether_winch.model import ParticleTetherWinch
 from kiteguard.orchestrator.master import RunResult, System
 from kiteguard.orchestrator.scenario import load_scenario
 
-FIRST_SEED = 1_000_000
 FLAG_SECONDS = 0.5
 RHO = ParticleTetherWinch().rho  # kg/m3, the tether model's air density
 

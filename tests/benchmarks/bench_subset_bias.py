@@ -17,11 +17,13 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # tests/: the shared runs
 from subset_bias import N_PER_LEVEL, PROBLEM, runs  # noqa: E402
 
+from kiteguard.analysis.avoidance import NOMINAL_FIRST_SEED  # noqa: E402
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=40_000)
-    parser.add_argument("--first-seed", type=int, default=1_000_000)
+    parser.add_argument("--first-seed", type=int, default=NOMINAL_FIRST_SEED)
     args = parser.parse_args()
     start = time.perf_counter()
     q0, ratio = runs(range(args.first_seed, args.first_seed + args.runs))
