@@ -24,18 +24,15 @@ import os
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from kiteguard.orchestrator.upset import Upset
 
-from kiteguard.orchestrator.upset import Upset  # noqa: E402
-
-from ..awe import TETHER_RUPTURE  # noqa: E402
-from ..prediction.segmentation import study_upset  # noqa: E402
-from ..runs.execution import ExecutionOptions  # noqa: E402
-from .evaluate import parse_predictor, test_ruptures, traction_set_point  # noqa: E402
+from ..awe import TETHER_RUPTURE
+from ..figures import figure, save
+from ..prediction.segmentation import study_upset
+from ..runs.execution import ExecutionOptions
+from .evaluate import parse_predictor, test_ruptures, traction_set_point
 
 FORCE = "tether_winch.force_kite"  # F_t, drawn whatever the study's upset
 
@@ -166,7 +163,7 @@ def draw(case: dict[str, Any], out: Path) -> Path:
     t_upset, t_alarm = trigger_times(upset, without.time, without.signal(upset.signal),
                                      with_.time, with_.signal(FLAG))
     t_break = float(without.time[-1]) if t_upset is None else t_upset
-    fig = plt.figure(figsize=(12, 10))
+    fig = figure(figsize=(12, 10))
     ax3 = fig.add_subplot(3, 2, 1, projection="3d")
     axp = fig.add_subplot(3, 2, 2)
     axes = [fig.add_subplot(3, 2, k) for k in (3, 4, 5, 6)]
@@ -219,6 +216,4 @@ def draw(case: dict[str, Any], out: Path) -> Path:
                  f"{with_.signal(FORCE).max():.0f} N with it", fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save(fig, out)

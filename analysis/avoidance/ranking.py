@@ -334,11 +334,9 @@ def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
     are the confidence intervals. "No predictor" (0, 100 %) is left out, as in the
     paper.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..figures import figure, save
 
-    fig = Figure(figsize=(6.4, 4.4))
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(6.4, 4.4))
     ax = fig.add_subplot()
     ax.set_title("predictors in the loop: misses against false alarms")
     rows = [p for p in result["predictors"] if p["kind"] != "none"]
@@ -371,8 +369,7 @@ def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    return path
+    return save(fig, path, dpi=130)
 
 
 def loss_figure(result: dict[str, Any], path: Path) -> Path:
@@ -383,13 +380,11 @@ def loss_figure(result: dict[str, Any], path: Path) -> Path:
     Log scale: the predictors' losses lie orders of magnitude below "no
     predictor"'s at long downtimes.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..figures import figure, save
 
     days = downtime_grid(result["max_days"])
     params = LossParameters(**result["loss_parameters"])
-    fig = Figure(figsize=(10.0, 4.4))
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(10.0, 4.4))
     axes = fig.subplots(1, 2, sharey=True)
     measured = result["measured_p_em"]
     p_em = "measured P_em" if measured else f"P_em {params.P_em:.3g} W"
@@ -410,8 +405,7 @@ def loss_figure(result: dict[str, Any], path: Path) -> Path:
         ax.legend(fontsize=7)
     axes[0].set_ylabel("L / E_pc")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    return path
+    return save(fig, path, dpi=130)
 
 
 def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,

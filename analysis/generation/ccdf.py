@@ -27,18 +27,17 @@ def write(out: Path, points: list[dict[str, float]], threshold: float, title: st
 
 def figure(path: Path, points: list[dict[str, Any]], threshold: float, title: str) -> None:
     """Semilog CCDF with a +-1 c.o.v. band, the level boundaries and the failure threshold."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    from .. import figures
 
     shown = [q for q in points if q["p"] > 0]  # a log axis has no 0
     x = np.array([q["g"] for q in shown])
     p = np.array([q["p"] for q in shown])
     cov = np.array([q["cov"] if q["cov"] is not None and np.isfinite(q["cov"]) else 0.0
                     for q in shown])
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig = figures.figure(figsize=(6.4, 4.2))
+    ax = fig.subplots()
     ax.fill_between(x, p * np.maximum(1 - cov, 1e-3), p * (1 + cov), color="C0", alpha=0.25,
                     lw=0, label="±1 c.o.v.", step="post")
     ax.step(x, p, where="post", color="C0", label="P(g ≥ x)")
@@ -51,5 +50,4 @@ def figure(path: Path, points: list[dict[str, Any]], threshold: float, title: st
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    figures.save(fig, path, dpi=120)

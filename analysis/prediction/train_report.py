@@ -21,9 +21,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
+from ..figures import figure, save
 from .selection import Selection, relative_gain
 
 FEATURES_CSV = "features.csv"
@@ -71,8 +70,7 @@ def write_feature_table(selection: Selection, out_dir: str | Path) -> tuple[Path
 
 def plot_convergence(selection: Selection, path: str | Path) -> Path:
     """Cumulative CV MCC against the number of selected features; the rejected step hollow."""
-    fig = Figure(figsize=(7, 4.5), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(7, 4.5), layout="constrained")
     ax = fig.subplots()
     mcc = [s.mcc for s in selection.history]
     k = np.arange(1, len(mcc) + 1)
@@ -91,7 +89,7 @@ def plot_convergence(selection: Selection, path: str | Path) -> Path:
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title("Greedy forward feature selection")
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save(fig, path)
     return path
 
 
@@ -99,8 +97,7 @@ def plot_confusion(matrix: np.ndarray, path: str | Path, title: str = "") -> Pat
     """2x2 confusion matrix (rows true, columns predicted, :data:`LABELS` order) as a PNG."""
     m = np.asarray(matrix)
     share = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
-    fig = Figure(figsize=(4.8, 4.2), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(4.8, 4.2), layout="constrained")
     ax = fig.subplots()
     ax.imshow(share, cmap="Blues", vmin=0.0, vmax=1.0)
     for (i, j), count in np.ndenumerate(m):
@@ -112,7 +109,7 @@ def plot_confusion(matrix: np.ndarray, path: str | Path, title: str = "") -> Pat
     ax.set_ylabel("true")
     ax.set_title(title, fontsize=9)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save(fig, path)
     return path
 
 

@@ -24,14 +24,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from kiteguard.fmus.common.vehicle import REEL_ACCEL_LIMIT
 from kiteguard.fmus.monitor.svm import wind_w
 from kiteguard.orchestrator.upset import Upset
 
 from ..avoidance.case_figure import FLAG, TRACES, read_traces, trigger_times
+from ..figures import figure, png
 from .mechanism import (
     ACCEL,
     AT_LIMIT,
@@ -42,7 +41,7 @@ from .mechanism import (
     limit_states,
     measure,
 )
-from .study_report import _beside, _g, _img, _json, _missing, _pct, _png, _table
+from .study_report import _beside, _g, _img, _json, _missing, _pct, _table
 
 ROWS_SHOWN = 40  # upset runs listed in the page (all of them are in mechanism.md)
 ZOOM = 5.0  # s either side of the trigger in the wind figure (the paper's zoom)
@@ -58,8 +57,7 @@ def _how(text: str) -> str:
 
 def _va_alpha_figure(data: dict[str, Any]) -> bytes:
     """Airspeed over alpha: upsets (left), nominal traction samples (right), one line."""
-    fig = Figure(figsize=(10, 4), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(10, 4), layout="constrained")
     axes = fig.subplots(1, 2, sharex=True, sharey=True)
     sets = ((axes[0], data["upset"], "C3", "at the upset"),
             (axes[1], data["nominal"], "C0", "nominal traction samples"))
@@ -76,7 +74,7 @@ def _va_alpha_figure(data: dict[str, Any]) -> bytes:
             ax.plot(a, -(sep["w_alpha_per_deg"] * a + sep["b"]) / sep["w_airspeed_per_m_s"],
                     "r-", lw=1.2)
     axes[0].set_ylabel("airspeed (m/s)")
-    return _png(fig)
+    return png(fig)
 
 
 def _lead_table(lead: dict[str, Any]) -> str:
@@ -224,8 +222,7 @@ def _pair_figure(flights: dict[str, Trace], value: Callable[[Trace], np.ndarray]
                  limits: Sequence[float] = ()) -> bytes:
     """Without (left) and with avoidance (right) of one signal over ``span``: the upset
     dashed orange, the trigger dashed green (the paper's marks)."""
-    fig = Figure(figsize=(10, 3.2), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(10, 3.2), layout="constrained")
     axes = fig.subplots(1, 2, sharey=True)
     for ax, key, title in ((axes[0], "without", "without avoidance"),
                            (axes[1], "with", "with avoidance")):
@@ -241,7 +238,7 @@ def _pair_figure(flights: dict[str, Trace], value: Callable[[Trace], np.ndarray]
         ax.set_xlabel("time (s)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel(label)
-    return _png(fig)
+    return png(fig)
 
 
 def _wind_x(run: Trace) -> np.ndarray:

@@ -13,11 +13,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ..figures import figure, save
 
 TETHER_LINES = 8  # tether drawn at this many instants of the run
 
@@ -32,7 +30,7 @@ def _flight_path(cols: dict[str, np.ndarray], out: Path) -> Path | None:
     if not all(n in cols for n in names):
         return None
     north, east, down = (cols[n] for n in names)
-    fig = plt.figure(figsize=(7, 6))
+    fig = figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     ax.plot(north, east, -down, lw=1.0, label="aircraft")
     for i in np.linspace(0, len(north) - 1, TETHER_LINES).astype(int):
@@ -50,7 +48,8 @@ def _flight_path(cols: dict[str, np.ndarray], out: Path) -> Path | None:
     ax.set_ylabel("east y_O (m)")
     ax.set_zlabel("altitude -z_O (m)")
     ax.legend(loc="upper left")
-    return _save(fig, out / "flight_path.png")
+    fig.tight_layout()
+    return save(fig, out / "flight_path.png")
 
 
 def _series(cols: dict[str, np.ndarray], out: Path, name: str,
@@ -59,8 +58,8 @@ def _series(cols: dict[str, np.ndarray], out: Path, name: str,
     present = [[s for s in panel if s[0] in cols] for panel in panels]
     if not any(present):
         return None
-    fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 2.6 * len(panels)),
-                             squeeze=False)
+    fig = figure(figsize=(8, 2.6 * len(panels)))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
     for ax, series, ylabel in zip(axes[:, 0], present, ylabels, strict=True):
         for column, label, scale in series:
             ax.plot(cols["time"], scale * cols[column], lw=1.0, label=label)
@@ -69,14 +68,8 @@ def _series(cols: dict[str, np.ndarray], out: Path, name: str,
         if len(series) > 1:
             ax.legend(loc="upper right")
     axes[-1, 0].set_xlabel("time (s)")
-    return _save(fig, out / name)
-
-
-def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, out / name)
 
 
 def report(run_dir: str | Path) -> list[Path]:

@@ -26,7 +26,6 @@ import base64
 import csv
 import datetime
 import html
-import io
 import json
 import math
 import re
@@ -34,14 +33,12 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import Any
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-
 from kiteguard.orchestrator.upset import Upset
 
 from ..avoidance import paper_reference as paper
 from ..avoidance.ranking import check_rows, confidence_interval, load_table
 from ..awe import TETHER_RUPTURE
+from ..figures import figure, png
 from .tradeoff import PAPER as PAPER_OMEGA
 from .tradeoff import REFERENCE_OMEGA, omega_of
 
@@ -138,12 +135,6 @@ def _img_file(path: Path, alt: str, caption: str = "") -> str:
     if not path.is_file():
         return _missing(alt, f"{path.parent.name}/{path.name}")
     return _img(path.read_bytes(), alt, caption)
-
-
-def _png(fig: Figure) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return buf.getvalue()
 
 
 def _flatten(value: Any, prefix: str = "") -> list[tuple[str, str]]:
@@ -299,8 +290,7 @@ def _sweep_figure(points: Sequence[dict[str, Any]], omega_ref: float) -> bytes:
     """p_f against omega_0r (log) beside the paper's, and the power gain where measured."""
     with_power = [p for p in points if p["power_W"] is not None]
     ref = reference_point(points, omega_ref)
-    fig = Figure(figsize=(10, 3.8), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(10, 3.8), layout="constrained")
     axes = fig.subplots(1, 2 if with_power and ref and ref["power_W"] else 1, squeeze=False)[0]
     ax = axes[0]
     shown = [p for p in points if p["p_f"] > 0]
@@ -327,13 +317,12 @@ def _sweep_figure(points: Sequence[dict[str, Any]], omega_ref: float) -> bytes:
         ax.set_ylabel("mean cycle power gain (%)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    return _png(fig)
+    return png(fig)
 
 
 def _ccdf_figure(curves: Sequence[tuple[str, dict[str, Any], str]]) -> bytes:
     """Every study's CCDF P(g >= x) on one semilog axis; the failure threshold dotted."""
-    fig = Figure(figsize=(8, 4.2), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(8, 4.2), layout="constrained")
     ax = fig.subplots()
     for k, (label, ccdf, style) in enumerate(curves):
         shown = [q for q in ccdf["points"] if q["p"] > 0]
@@ -346,7 +335,7 @@ def _ccdf_figure(curves: Sequence[tuple[str, dict[str, Any], str]]) -> bytes:
     ax.set_ylabel("P(g ≥ x)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    return _png(fig)
+    return png(fig)
 
 
 def sweep_section(d: Path, points: Sequence[dict[str, Any]], omega_ref: float,

@@ -93,12 +93,10 @@ def markdown(rows: list[dict]) -> str:
 
 def figure(rows: list[dict], path: Path) -> Path:
     """Relative power gain against p_f per cycle, every profile and the paper's points."""
-    import matplotlib
+    from .. import figures
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig = figures.figure(figsize=(6.4, 4.2))
+    ax = fig.subplots()
     for profile in sorted({r["profile"] for r in rows}):
         mine = sorted((r for r in rows if r["profile"] == profile and r["power_gain"] is not None),
                       key=lambda r: r["omega_0r"])
@@ -115,9 +113,7 @@ def figure(rows: list[dict], path: Path) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return figures.save(fig, path, dpi=120)
 
 
 def write(points: list[Point], out: Path) -> Path:
