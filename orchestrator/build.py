@@ -42,7 +42,7 @@ from .registry import builtin_slave_class, roles
 
 SOURCE_DIR = Path(fmus_package.__file__).resolve().parent
 STAMP = "build-stamp.json"
-PLATFORM = "linux64"  # the loader's platform (pythonfmu's win64 binary is left as it is)
+PLATFORM = "linux64"  # the loader's platform, the only one the FMUs keep (see _add_loader)
 PYTHONFMU_BINARY = "libpythonfmu-export.so"  # its name next to the loader (fmu_loader.c)
 PYTHON_CONFIG = "kiteguard_python.txt"  # in resources/, read by the loader
 
@@ -139,6 +139,22 @@ _DICT_GUARD = ("# Balances pythonfmu 0.7.0's extra Py_DECREF of this module's __
                "ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))")
 
 
+#: All kiteguard FMUs of one source hash import the one ``PACKAGE`` (``kiteguard_fmus_<hash>``)
+#: of one process's ``sys.modules``, from the extraction folder of the first FMU
+#: instantiated. A host that removes that folder (``fmpy.simulate_fmu`` does after each run)
+#: leaves the package's ``__path__`` and data paths pointing at nothing, and the next FMU's
+#: modules are not found. The entry script then forgets the package, so that it is imported
+#: from the FMU's own ``resources/`` (live instances keep the modules they hold).
+_STALE_PACKAGE_GUARD = (
+    "# The bundled package comes from another FMU's extraction folder, since removed:\n"
+    "# import it again from this one (orchestrator/build.py).\n"
+    "_package = sys.modules.get('PACKAGE')\n"
+    "if _package is not None and not os.path.isfile(_package.__file__ or ''):\n"
+    "    for _name in list(sys.modules):\n"
+    "        if _name.split('.')[0] == 'PACKAGE':\n"
+    "            del sys.modules[_name]")
+
+
 def _build_all(out: Path, digest: str) -> None:
     """Build from a copy of the sources in ``<cache_dir()>/build/<hash>``.
 
@@ -173,8 +189,11 @@ def _build_one(role: str, package: Path, digest: str, dest: Path) -> None:
     script = package.parent / f"kiteguard_{role}_{digest}.py"
     script.write_text(
         f'"""FMU entry point of the kiteguard {role} component."""\n\n'
-        "import ctypes\n\n"
-        f"from {package.name}.{role}.slave import {slave_class}\n\n"
+        "import ctypes\n"
+        "import os\n"
+        "import sys\n\n"
+        f"{_STALE_PACKAGE_GUARD.replace('PACKAGE', package.name)}\n\n"
+        f"from {package.name}.{role}.slave import {slave_class}  # noqa: E402\n\n"
         f"{_DICT_GUARD}\n\n\n"
         f"class kiteguard_{role}({slave_class}):\n"
         f'    """kiteguard {role} (sources {digest})."""\n'
@@ -188,12 +207,19 @@ def _build_one(role: str, package: Path, digest: str, dest: Path) -> None:
 
 
 def _add_loader(built: Path, dest: Path) -> None:
-    """Write ``dest``: the FMU ``built`` with the loader in front of pythonfmu's binary."""
+    """Write ``dest``: the FMU ``built`` with the loader in front of pythonfmu's binary.
+
+    pythonfmu's other binaries (``binaries/win64``) are left out: without the loader they
+    would need Python in the host and skip its status and exit fixes, and they are untested.
+    """
     binary = f"binaries/{PLATFORM}/{built.stem}.so"
     scratch = dest.with_name(f".{dest.name}.tmp")
     with zipfile.ZipFile(built) as src, zipfile.ZipFile(scratch, "w",
                                                         zipfile.ZIP_DEFLATED) as out:
         for item in src.infolist():
+            if item.filename.startswith("binaries/") and not item.filename.startswith(
+                    f"binaries/{PLATFORM}/"):
+                continue
             data = src.read(item)
             if item.filename == binary:
                 item.filename = f"binaries/{PLATFORM}/{PYTHONFMU_BINARY}"
