@@ -10,10 +10,10 @@ from other sources can never pick up this version's code (or the installed
 pythonfmu's binary needs libpython already in the process, so in each FMU it
 sits behind kiteguard's loader (``orchestrator/fmu_loader.c``, compiled at
 install): ``binaries/linux64/<model>.so`` is the loader, pythonfmu's binary is
-``binaries/linux64/libpythonfmu-export.so`` next to it, and
-``resources/kiteguard_python.txt`` names the building interpreter (its
-executable and shared libpython), which the loader starts in hosts without
-Python.
+``binaries/linux64/libpythonfmu-export.so`` next to it. In a host without
+Python the loader starts the Python of ``$KITEGUARD_PYTHON`` or the ``python3``
+on ``PATH``, which must import the modules ``resources/kiteguard_python.txt``
+lists; nothing in an FMU names a path of the building machine.
 
 Builds are cached: an output folder holds ``build-stamp.json`` with the
 source hash, and nothing is rebuilt while the hash matches.
@@ -21,6 +21,7 @@ source hash, and nothing is rebuilt while the hash matches.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 import json
@@ -28,7 +29,6 @@ import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
@@ -74,28 +74,34 @@ def loader_binary() -> Path:
     return Path(spec.origin)
 
 
-def python_config() -> str:
-    """``resources/kiteguard_python.txt``: the interpreter the loader starts in C hosts.
+def runtime_modules(source_dir: Path = SOURCE_DIR) -> list[str]:
+    """Top-level modules the component sources import beyond the standard library and the
+    bundled pythonfmu: what the Python that runs an FMU must be able to import."""
+    names: set[str] = set()
+    for path in source_dir.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names.update(alias.name.split(".")[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+    return sorted(names - set(sys.stdlib_module_names) - {"pythonfmu"})
 
-    ``executable`` (``sys.executable``: its prefix, venv and site-packages are the FMU's
-    environment) and ``libpython``, the shared library with that interpreter's C API; a
-    Python without one gives FMUs that run in Python hosts only.
+
+def python_config() -> str:
+    """``resources/kiteguard_python.txt``, read by the loader in hosts without Python.
+
+    ``requires``: the modules (:func:`runtime_modules`) the Python it finds must import.
+    It names no path of the building machine, so the FMU runs wherever such a Python is.
     """
-    lines = [f"executable {sys.executable}"]
-    library = Path(sysconfig.get_config_var("LIBDIR") or "") / (
-        sysconfig.get_config_var("INSTSONAME") or "")
-    if ".so" in library.name and library.is_file():
-        lines.append(f"libpython {library}")
-    return "\n".join(lines) + "\n"
+    return f"requires {' '.join(runtime_modules())}\n"
 
 
 def source_hash(source_dir: Path = SOURCE_DIR) -> str:
-    """Hash of the component sources, this builder, the loader, the interpreter it names
-    and pythonfmu's version (12 hex digits)."""
+    """Hash of the component sources, this builder, the loader and pythonfmu's version
+    (12 hex digits)."""
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     digest.update(Path(__file__).read_bytes())
     digest.update(loader_binary().read_bytes())
-    digest.update(python_config().encode())
     files = sorted(p for p in source_dir.rglob("*") if p.is_file()
                    and p.suffix in (".py", ".json") and "__pycache__" not in p.parts)
     for path in files:

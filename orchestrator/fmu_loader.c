@@ -6,10 +6,15 @@
  * undefined), so a plain C host (a Modelica tool) cannot load it. On the first
  * fmi2Instantiate this loader
  *   1. uses the process's Python if there is one (fmpy, libcosimpy: a Python host);
- *   2. else loads the libpython recorded at build time (resources/kiteguard_python.txt)
- *      with RTLD_GLOBAL and starts it as the build's interpreter would start (its
- *      executable as program name: the same prefix, venv and site-packages);
+ *   2. else takes the Python named by $KITEGUARD_PYTHON, or else the first python3 on PATH,
+ *      runs it once to learn its version, sys.executable and shared libpython and whether
+ *      it can import the modules the FMU needs (`requires` in
+ *      resources/kiteguard_python.txt), loads that libpython with RTLD_GLOBAL and starts it
+ *      as its executable would start (the same prefix, venv and site-packages); anything
+ *      missing fails fmi2Instantiate with an fmi2Error message that says what and names
+ *      the variable;
  *   3. loads pythonfmu's binary, whose Python symbols now resolve.
+ * Nothing in the FMU names a path of the machine that built it.
  * Python is never finalised (numba's threads and pythonfmu's modules live until exit).
  *
  * Per instance it also mends what pythonfmu 0.7.0 gets wrong about status:
@@ -32,11 +37,18 @@
 #include <Python.h>
 
 #include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
 #include <pthread.h>
+#include <spawn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+extern char **environ;
 
 /* ---- FMI 2.0 types (fmi2TypesPlatform.h, fmi2FunctionTypes.h) ----------------------- */
 typedef void *fmi2Component;
@@ -105,26 +117,34 @@ static struct {
 static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 static int loaded;           /* 1 once pythonfmu's binary is loaded */
 static char load_error[10000]; /* why loading failed, if it did */
+static char python_executable[4096]; /* the executable of the Python load_python found */
 
 /* ---- Python ------------------------------------------------------------------------------ */
 
-/* The value of `key` in the resources' kiteguard_python.txt ("key value" lines), or "". */
-static void config_value(const char *resources, const char *key, char *out, size_t n)
+/* The value of `key` in `text` ("key value" lines; a bare "key" has value ""); 0 if absent. */
+static int field(const char *text, const char *key, char *out, size_t n)
 {
-    char path[4096], line[4096];
     size_t k = strlen(key);
-    out[0] = '\0';
-    snprintf(path, sizeof path, "%s/" CONFIG_FILE, resources);
-    FILE *f = fopen(path, "r");
-    if (!f) return;
-    while (fgets(line, sizeof line, f)) {
-        if (strncmp(line, key, k) == 0 && line[k] == ' ') {
-            line[strcspn(line, "\r\n")] = '\0';
-            snprintf(out, n, "%s", line + k + 1);
-            break;
+    for (const char *line = text; *line; line += strcspn(line, "\n"), line += *line == '\n') {
+        if (strncmp(line, key, k) == 0 && (line[k] == ' ' || line[k] == '\n' || !line[k])) {
+            const char *value = line[k] == ' ' ? line + k + 1 : line + k;
+            snprintf(out, n, "%.*s", (int)strcspn(value, "\r\n"), value);
+            return 1;
         }
     }
-    fclose(f);
+    out[0] = '\0';
+    return 0;
+}
+
+/* The text of the resources' kiteguard_python.txt, or "" if there is none. */
+static void read_config(const char *resources, char *out, size_t n)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s/" CONFIG_FILE, resources);
+    FILE *f = fopen(path, "r");
+    size_t k = f ? fread(out, 1, n - 1, f) : 0;
+    out[k] = '\0';
+    if (f) fclose(f);
 }
 
 static int python_ok(void *python, const char *where)
@@ -144,7 +164,7 @@ static int python_ok(void *python, const char *where)
     return 1;
 }
 
-/* Start the interpreter as the build's executable would start (its sys.prefix, venv and
+/* Start the interpreter as `executable` would start (its sys.prefix, venv and
  * site-packages), without signal handlers and command line, and release the GIL. */
 static int start_python(void *python, const char *executable)
 {
@@ -177,33 +197,156 @@ static int start_python(void *python, const char *executable)
     return 1;
 }
 
-/* Python in the process, started: the host's, or else the one the build recorded. */
+/* ---- finding a Python for a host without one ------------------------------------------ */
+#define PYTHON_VARIABLE "KITEGUARD_PYTHON"
+#define STR(x) #x
+#define XSTR(x) STR(x)
+#define NEEDED_PYTHON XSTR(PY_MAJOR_VERSION) "." XSTR(PY_MINOR_VERSION)
+#define HINT "; set " PYTHON_VARIABLE " to the python3 of a Python " NEEDED_PYTHON \
+             " environment where kiteguard is installed"
+
+/* Run by the candidate with the modules the FMU needs as arguments: what the loader must
+ * know to start it in this process. */
+static const char PROBE[] =
+    "import importlib.util, os, sys, sysconfig\n"
+    "lib = os.path.join(sysconfig.get_config_var('LIBDIR') or '',\n"
+    "                   sysconfig.get_config_var('INSTSONAME') or '')\n"
+    "print('version', '%d.%d' % sys.version_info[:2], sys.version.split()[0])\n"
+    "print('executable', sys.executable)\n"
+    "print('libpython', lib if '.so' in os.path.basename(lib) and os.path.isfile(lib) else '')\n"
+    "print('missing', ', '.join(m for m in sys.argv[1:]\n"
+    "                           if importlib.util.find_spec(m) is None))\n";
+
+/* The Python to start: $KITEGUARD_PYTHON, else the first python3 on PATH. `origin` says
+ * which, for messages. */
+static int choose_python(char *python, size_t n, char *origin, size_t m)
+{
+    const char *chosen = getenv(PYTHON_VARIABLE), *path = getenv("PATH");
+    if (chosen && *chosen) {
+        snprintf(python, n, "%s", chosen);
+        snprintf(origin, m, PYTHON_VARIABLE "=%s", chosen);
+        return 1;
+    }
+    for (const char *dir = path ? path : ""; *dir; dir += strcspn(dir, ":"), dir += *dir == ':') {
+        int k = (int)strcspn(dir, ":");
+        snprintf(python, n, "%.*s/python3", k, k ? dir : ".");
+        if (access(python, X_OK) == 0) {
+            snprintf(origin, m, "%s (the python3 on PATH)", python);
+            return 1;
+        }
+    }
+    snprintf(load_error, sizeof load_error, "there is no Python in this process, "
+             PYTHON_VARIABLE " is not set and there is no python3 on PATH (%s)" HINT,
+             path ? path : "unset");
+    return 0;
+}
+
+/* Run `python` with PROBE and `modules` (space-separated); its output in `out`. */
+static int probe(const char *python, const char *origin, const char *modules, char *out,
+                 size_t n)
+{
+    char names[4096], *argv[64], *save = NULL;
+    int argc = 0, fds[2], status = 0;
+    argv[argc++] = (char *)python;
+    argv[argc++] = "-c";
+    argv[argc++] = (char *)PROBE;
+    snprintf(names, sizeof names, "%s", modules);
+    for (char *m = strtok_r(names, " ", &save); m && argc < 63; m = strtok_r(NULL, " ", &save))
+        argv[argc++] = m;
+    argv[argc] = NULL;
+    if (pipe2(fds, O_CLOEXEC) != 0) {
+        snprintf(load_error, sizeof load_error, "cannot run %s: %s", origin, strerror(errno));
+        return 0;
+    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
+    posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+    pid_t pid;
+    int error = posix_spawn(&pid, python, &actions, NULL, argv, environ);
+    posix_spawn_file_actions_destroy(&actions);
+    close(fds[1]);
+    size_t k = 0;
+    ssize_t got = 1;
+    while (!error && got > 0) { /* read to the end, keeping what fits */
+        char chunk[4096];
+        got = read(fds[0], chunk, sizeof chunk);
+        if (got < 0 && errno == EINTR) { got = 1; continue; }
+        for (ssize_t i = 0; i < got && k + 1 < n; i++) out[k++] = chunk[i];
+    }
+    out[k] = '\0';
+    close(fds[0]);
+    if (error) {
+        snprintf(load_error, sizeof load_error, "cannot run %s: %s" HINT, origin,
+                 strerror(error));
+        return 0;
+    }
+    /* a host that ignores SIGCHLD leaves no status to wait for: the output decides */
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
+    char version[64];
+    if (!field(out, "version", version, sizeof version)
+        || (WIFEXITED(status) && WEXITSTATUS(status) != 0)) {
+        snprintf(load_error, sizeof load_error, "%s did not run as a Python (exit status %d)"
+                 HINT, origin, WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+        return 0;
+    }
+    return 1;
+}
+
+/* Load and start the Python a host without one needs: choose it, ask it where its libpython
+ * is and whether it has the FMU's modules, load that libpython with RTLD_GLOBAL. */
+static void *load_python(const char *resources)
+{
+    char config[8192], modules[4096], python[4096], origin[4200], answer[16384];
+    char version[64], executable[4096], libpython[4096], missing[4096];
+    read_config(resources, config, sizeof config);
+    field(config, "requires", modules, sizeof modules);
+    if (!choose_python(python, sizeof python, origin, sizeof origin)
+        || !probe(python, origin, modules, answer, sizeof answer))
+        return NULL;
+    field(answer, "version", version, sizeof version);
+    field(answer, "executable", executable, sizeof executable);
+    field(answer, "libpython", libpython, sizeof libpython);
+    field(answer, "missing", missing, sizeof missing);
+    if (strncmp(version, NEEDED_PYTHON " ", strlen(NEEDED_PYTHON " ")) != 0) {
+        const char *release = strchr(version, ' '); /* "3.12 3.12.1": the second word */
+        snprintf(load_error, sizeof load_error, "%s is Python %s, the FMU needs Python "
+                 NEEDED_PYTHON HINT, origin, release ? release + 1 : version);
+        return NULL;
+    }
+    if (!libpython[0]) {
+        snprintf(load_error, sizeof load_error, "%s has no shared libpython (a Python built "
+                 "without --enable-shared runs these FMUs in Python hosts only)" HINT, origin);
+        return NULL;
+    }
+    if (missing[0]) {
+        snprintf(load_error, sizeof load_error, "%s cannot import %s, which the FMU needs: "
+                 "install kiteguard there" HINT, origin, missing);
+        return NULL;
+    }
+    void *handle = dlopen(libpython, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
+    if (!handle) {
+        snprintf(load_error, sizeof load_error, "cannot load the libpython of %s: %s", origin,
+                 dlerror());
+        return NULL;
+    }
+    snprintf(python_executable, sizeof python_executable, "%s", executable);
+    return handle;
+}
+
+/* Python in the process, started: the host's, or else the one load_python finds. */
 static int ensure_python(const char *resources)
 {
     void *python = RTLD_DEFAULT;
     const char *where = "the host's Python";
-    char libpython[4096], executable[4096];
     if (!dlsym(RTLD_DEFAULT, "Py_IsInitialized")) {
-        config_value(resources, "libpython", libpython, sizeof libpython);
-        if (!libpython[0]) {
-            snprintf(load_error, sizeof load_error, "there is no Python in this process and "
-                     "the FMU names no shared libpython (%s/" CONFIG_FILE "): the Python that "
-                     "built it has none, so it runs in Python hosts only", resources);
-            return 0;
-        }
-        python = dlopen(libpython, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
-        if (!python) {
-            snprintf(load_error, sizeof load_error, "cannot load the FMU's Python: %s",
-                     dlerror());
-            return 0;
-        }
-        where = libpython;
+        if (!(python = load_python(resources))) return 0;
+        where = python_executable;
     }
     if (!python_ok(python, where)) return 0;
     int (*is_initialized)(void) = (int (*)(void))dlsym(python, "Py_IsInitialized");
     if (is_initialized()) return 1;
-    config_value(resources, "executable", executable, sizeof executable);
-    return start_python(python, executable[0] ? executable : "python3");
+    return start_python(python, python_executable[0] ? python_executable : "python3");
 }
 
 static void finalize_pythonfmu(void)
