@@ -145,6 +145,8 @@ def test_an_fmu_built_in_one_venv_runs_from_another_after_the_first_is_removed(
         host: Path, tmp_path: Path) -> None:
     """Built from a copy of the sources in one venv, every FMU runs in the C host from a
     second venv at another path (the python3 on PATH) once the first and the copy are gone."""
+    if not (REPOSITORY / "orchestrator" / "fmu_loader.c").is_file():
+        pytest.skip("pip installs kiteguard's source tree, which this run lacks (tests only)")
     source = tmp_path / "build-machine" / "kiteguard"
     shutil.copytree(REPOSITORY, source, ignore=shutil.ignore_patterns(
         ".git", "*.so", "build", "*.egg-info", "results", "__pycache__", ".venv*", "*.fmu"))
