@@ -50,6 +50,7 @@ def every_ordered_pair(items: list[str]) -> list[str]:
     for a, b in itertools.permutations(items, 2):
         if not any(sequence[i:i + 2] == [a, b] for i in range(len(sequence) - 1)):
             sequence += [a, b] if sequence[-1] != a else [b]
+    assert set(zip(sequence, sequence[1:], strict=False)) >= set(itertools.permutations(items, 2))
     return sequence
 
 
@@ -58,9 +59,14 @@ def run(script: str, paths: list[Path]) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=600)
 
 
-def test_every_fmu_instantiates_after_any_other_whose_folder_is_gone(fmu_dir: Path) -> None:
-    sequence = every_ordered_pair(roles())
-    assert set(zip(sequence, sequence[1:], strict=False)) >= set(itertools.permutations(roles(), 2))
+# The aircraft's instantiation compiles its kernels anew in each folder (5 s): the fast
+# set instantiates the other four in turn, the slow set all five, each after each.
+@pytest.mark.parametrize("sequence", [
+    pytest.param([r for r in roles() if r != "aircraft"], id="four-in-turn"),
+    pytest.param(every_ordered_pair(roles()), id="each-after-each", marks=pytest.mark.slow),
+])
+def test_every_fmu_instantiates_after_another_whose_folder_is_gone(fmu_dir: Path,
+                                                                   sequence: list[str]) -> None:
     result = run(INSTANTIATE, [fmu_path(role, fmu_dir) for role in sequence])
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.split() == [w for r in sequence for w in ("loaded", f"kiteguard_{r}")]
