@@ -131,8 +131,12 @@ def test_a_c_host_is_told_which_python_is_missing_what(host: Path, fmu_dir: Path
             in result.stderr
 
 
-def make_venv(folder: Path, source: Path) -> Path:
-    """A new venv at ``folder`` with kiteguard installed from ``source``; its python3."""
+def make_venv(folder: Path) -> Path:
+    """A new venv at ``folder`` with kiteguard installed from a copy of this repository
+    (pip builds in the tree it is given); its python3."""
+    source = folder.parent / "kiteguard"
+    shutil.copytree(REPOSITORY, source, ignore=shutil.ignore_patterns(
+        ".git", "*.so", "build", "*.egg-info", "results", "__pycache__", ".venv*", "*.fmu"))
     subprocess.run([sys.executable, "-m", "venv", str(folder)], check=True)
     python = folder / "bin" / "python3"
     subprocess.run([str(python), "-m", "pip", "install", "-q", str(source)], check=True,
@@ -147,16 +151,13 @@ def test_an_fmu_built_in_one_venv_runs_from_another_after_the_first_is_removed(
     second venv at another path (the python3 on PATH) once the first and the copy are gone."""
     if not (REPOSITORY / "orchestrator" / "fmu_loader.c").is_file():
         pytest.skip("pip installs kiteguard's source tree, which this run lacks (tests only)")
-    source = tmp_path / "build-machine" / "kiteguard"
-    shutil.copytree(REPOSITORY, source, ignore=shutil.ignore_patterns(
-        ".git", "*.so", "build", "*.egg-info", "results", "__pycache__", ".venv*", "*.fmu"))
-    first = make_venv(tmp_path / "build-machine" / "venv", source)
+    first = make_venv(tmp_path / "build-machine" / "venv")
     fmus, cache = tmp_path / "fmus", tmp_path / "build-machine" / "cache"
     subprocess.run([str(first.parent / "kiteguard"), "build"], check=True,
                    env=os.environ | {"KITEGUARD_FMU_DIR": str(fmus),
                                      "XDG_CACHE_HOME": str(cache)})
     shutil.rmtree(tmp_path / "build-machine")
-    second = make_venv(tmp_path / "user" / "somewhere" / "env", REPOSITORY)
+    second = make_venv(tmp_path / "user" / "somewhere" / "env")
     env = bare_environment(PATH=f"{second.parent}:/usr/bin:/bin")
     for role in roles():
         path = fmu_path(role, fmus)
