@@ -19,7 +19,7 @@ ranking              loss with the paper's and our inputs   ranking, ranking_mea
 case                 the case figure of an avoided rupture  case (case.json)
 ===================  =====================================  ==========================
 
-then writes ``DIR/report.html`` (:mod:`.study_report`). ``DIR/pipeline.json`` holds the
+then writes ``DIR/report.html`` (:mod:`.reports.study_report`). ``DIR/pipeline.json`` holds the
 resolved settings, versions and machine; ``DIR/stages.json`` every stage's wall time.
 
 Resume: every stage is one of the resumable studies (journals that survive a kill -9)
@@ -40,7 +40,7 @@ import platform
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -49,14 +49,16 @@ from kiteguard.fmus.common.vehicle import ALPHA_MAX, REEL_SPEED_MAX
 from kiteguard.orchestrator.errors import Problem, ScenarioError
 from kiteguard.orchestrator.upset import Upset
 
-from .runner import StudyError, write_json
+from .awe import TETHER_RUPTURE
+from .runs.execution import DEFAULT_EXECUTION, ExecutionOptions
+from .runs.runner import StudyError, write_json
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "pipeline.schema.json"
 OMEGA_KEY = "components.controller.parameters.omega_0r"
 PAPER_SCALE = "paper"  # the sizes as written (defaults: the paper's), plus scales.paper
 
 UPSET_KINDS: dict[str, Upset] = {
-    "rupture": Upset(),
+    "rupture": TETHER_RUPTURE,
     "path_error": Upset("controller.path_error", 30.0),
     "stall": Upset("aircraft.alpha", ALPHA_MAX, hold=1.0),
     "winch_saturation": Upset("tether_winch.reel_speed", REEL_SPEED_MAX - 0.01, hold=2.0),
@@ -106,7 +108,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 def resolve_upset(spec: dict[str, Any]) -> Upset:
     """The :class:`Upset` of a pipeline's ``upset`` key (its kind's, changed by the keys)."""
     kind = spec.get("kind", "rupture")
-    base = UPSET_KINDS.get(kind, Upset(""))
+    base = UPSET_KINDS.get(kind, Upset("", float("nan")))  # kind 'signal' states both
     if kind == "signal" and not ("signal" in spec and ("above" in spec or "below" in spec)):
         raise ValueError("kind 'signal' needs 'signal' and 'above' or 'below'")
     below = "below" in spec or (base.below and "above" not in spec)
@@ -202,11 +204,11 @@ class Stage:
 class Pipeline:
     """The stages of one resolved pipeline, run into ``out``."""
 
-    def __init__(self, settings: dict[str, Any], out: Path, workers: int | None = None,
-                 scheduler: str | None = None, fmu_dir: str | None = None,
+    def __init__(self, settings: dict[str, Any], out: Path,
+                 options: ExecutionOptions = DEFAULT_EXECUTION, fmu_dir: str | None = None,
                  progress: bool = True) -> None:
         self.s, self.out = settings, Path(out)
-        self.where = {"workers": workers, "scheduler": scheduler}
+        self.options = replace(options, resume=True)  # every stage continues where it stopped
         self.fmu_dir, self.progress = fmu_dir, progress
         upset = json.dumps({k: v for k, v in settings["upset"].items() if k != "kind"})
         self.upset_override = f"upset={upset}"
@@ -251,30 +253,31 @@ class Pipeline:
     # -- the stages' work ------------------------------------------------------------
 
     def _subset(self, folder: Path, sizes: dict[str, Any], omega: float, keep: str) -> None:
-        from .study import run_file
+        from .generation.subset_study import run_file
 
-        run_file(Path(self.s["scenario"]), folder, resume=True, seed=sizes["seed"],
+        run_file(Path(self.s["scenario"]), folder, self.options, seed=sizes["seed"],
                  n_per_level=sizes["n_per_level"], max_levels=sizes["max_levels"],
                  overrides=self.scenario_overrides(omega), fmu_dir=self.fmu_dir,
-                 progress=self.progress, keep_csv=keep, **self.where)
+                 progress=self.progress, keep_csv=keep)
 
     def _power(self, folder: Path, omega: float) -> None:
-        from .campaign import run_campaign
+        from .generation.campaign import run_campaign
 
         p = self.s["power"]
         run_campaign(p["scenario"], folder, p["seeds"], p["first_seed"],
                      overrides=[*p["overrides"], self.upset_override, f"{OMEGA_KEY}={omega!r}",
                                 f"stop_time={float(p['stop_time'])!r}"],
-                     fmu_dir=self.fmu_dir, progress=self.progress, resume=True, **self.where)
+                     fmu_dir=self.fmu_dir, progress=self.progress, options=self.options)
 
     def _train(self, folder: Path) -> None:
-        from .segmentation import Segmentation, study_upset
-        from .train import train_study
+        from .prediction.segmentation import Segmentation, study_upset
+        from .prediction.train import train_study
 
         t = self.s["training"]
         study = self.out / "train_ss"
         seg = Segmentation(window=t["window"], reaction_shift=t["reaction_shift"],
-                           window_shift=t["window_shift"], upset=study_upset(study) or Upset())
+                           window_shift=t["window_shift"],
+                           upset=study_upset(study) or TETHER_RUPTURE)
         result = train_study([study], folder, seg, n_components=t["components"],
                              progress=self.progress)
         training = result.model.header["training"]
@@ -286,31 +289,32 @@ class Pipeline:
             "holdout_confusion": {"tp": int(tp), "fn": int(fn), "fp": int(fp), "tn": int(tn)}})
 
     def spec(self, predictor: str) -> str:
-        """A pipeline's predictor as a :func:`.evaluate.parse_predictor` spec ("svm" is the
-        model this study trains)."""
+        """A pipeline's predictor as a :func:`.avoidance.evaluate.parse_predictor` spec ("svm"
+        is the model this study trains)."""
         return f"svm:{(self.out / 'model').resolve()}" if predictor == "svm" else predictor
 
     def _evaluate(self, folder: Path) -> None:
-        from .evaluate import evaluate
+        from .avoidance.evaluate import evaluate
 
         fa = self.s["false_alarms"]
         evaluate(self.out / "test_ss", folder, [self.spec(p) for p in self.s["predictors"]],
                  fp_seeds=fa["cycles"],
-                 first_seed=fa["first_seed"], resume=True, fmu_dir=self.fmu_dir,
-                 progress=self.progress, **self.where)
+                 first_seed=fa["first_seed"], options=self.options, fmu_dir=self.fmu_dir,
+                 progress=self.progress)
 
     def _mechanism(self, folder: Path) -> None:
         """The mechanism of the test ruptures (the ones the evaluation replays, so the lead
         times join by id), flown again from their theta since the test study keeps no data;
         the nominal traction samples from the training study, which keeps every run."""
-        from .mechanism import run_mechanism
+        from .reports.mechanism import run_mechanism
 
         run_mechanism(self.out / "test_ss", folder, self.out / "evaluate",
-                      [self.out / "train_ss"], fly=True, fmu_dir=self.fmu_dir, **self.where)
+                      [self.out / "train_ss"], fly=True, options=self.options,
+                      fmu_dir=self.fmu_dir)
 
     def _ranking(self, folder: Path, measured: bool) -> None:
-        from .loss import LossParameters
-        from .ranking import load_table, write
+        from .avoidance.loss import LossParameters
+        from .avoidance.ranking import load_table, write
 
         loss = self.s["loss"]
         rows, p_f_test = load_table(self.out / "evaluate" / "detection.json")
@@ -319,8 +323,8 @@ class Pipeline:
         write(rows, folder, params, loss["max_days"], measured)
 
     def _case(self, folder: Path) -> None:
-        from .case_figure import FORCE, draw, fly_case, write_traces
-        from .evaluate import parse_predictor
+        from .avoidance.case_figure import FORCE, draw, fly_case, write_traces
+        from .avoidance.evaluate import parse_predictor
 
         spec = self.spec(self.s["case"]["predictor"])
         table = json.loads((self.out / "evaluate" / "detection.json").read_text())
@@ -389,9 +393,8 @@ def _records(journal: Path) -> list[dict[str, Any]]:
 
 
 def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
-                 overrides: Sequence[str] = (), workers: int | None = None,
-                 scheduler: str | None = None, fmu_dir: str | None = None,
-                 progress: bool = True, report: bool = True,
+                 overrides: Sequence[str] = (), options: ExecutionOptions = DEFAULT_EXECUTION,
+                 fmu_dir: str | None = None, progress: bool = True, report: bool = True,
                  command: str | None = None) -> Path:
     """Run (or continue) the pipeline of ``path`` into ``out``; return the report's path
     (or stages.json without ``report``)."""
@@ -411,9 +414,9 @@ def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,
                             "versions": versions(), "machine": machine(),
                             "started": datetime.datetime.now(datetime.timezone.utc)
                             .isoformat(timespec="seconds")})
-    Pipeline(settings, out, workers, scheduler, fmu_dir, progress).run()
+    Pipeline(settings, out, options, fmu_dir, progress).run()
     if not report:
         return out / "stages.json"
-    from .study_report import write_report
+    from .reports.study_report import write_report
 
     return write_report(out)

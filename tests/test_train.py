@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -14,10 +15,11 @@ pytest.importorskip("imblearn")
 from sklearn.metrics import matthews_corrcoef  # noqa: E402
 from synthetic import synthetic_windows  # noqa: E402
 
-from kiteguard.analysis import segmentation as sg  # noqa: E402
-from kiteguard.analysis import train as tr  # noqa: E402
-from kiteguard.analysis.predictor import NystroemSVM, model_of, stack_windows  # noqa: E402
-from kiteguard.analysis.surrogate import best_threshold  # noqa: E402
+from kiteguard.analysis.awe import TETHER_RUPTURE  # noqa: E402
+from kiteguard.analysis.prediction import segmentation as sg  # noqa: E402
+from kiteguard.analysis.prediction import train as tr  # noqa: E402
+from kiteguard.analysis.prediction.predictor import NystroemSVM, model_of, stack_windows  # noqa: E402
+from kiteguard.analysis.prediction.surrogate import best_threshold  # noqa: E402
 from kiteguard.fmus.monitor import features as ft  # noqa: E402
 from kiteguard.fmus.monitor import svm  # noqa: E402
 from kiteguard.fmus.monitor.features import (  # noqa: E402
@@ -301,7 +303,7 @@ def test_cli_labels_by_the_study_s_own_upset_and_takes_the_window_shift(
     assert main(["train", str(runs_at), "--out", str(tmp_path / "m"), "--window-shift", "2.0",
                  "--components", "50"]) == 2
     seg, segments = seen
-    assert (seg.upset, seg.window_shift) == (Upset(limit=2400.0), 2.0)
+    assert (seg.upset, seg.window_shift) == (replace(TETHER_RUPTURE, limit=2400.0), 2.0)
     assert "upset where tether_winch.force_kite above 2400" in capsys.readouterr().out
     # F_t ramps by 1000 N in 1.5 s from 1500 N at 6.5 s (+-20 N noise): above 2.4 kN from
     # about 7.85 s (2 kN: 7.25 s), so the upset windows end 0.2 s before, at 7.6-7.7 s
@@ -324,3 +326,22 @@ def test_study_upset_reads_subset_and_campaign_studies(tmp_path: Path) -> None:
     (tmp_path / "summary.json").write_text(json.dumps({"threshold": 2000.0, "problem": {}}))
     with pytest.raises(ValueError, match="names no upset signal"):
         sg.study_upset(tmp_path)
+
+
+@pytest.mark.slow
+def test_the_train_command_prints_what_training_returned(
+        study: tuple[tr.TrainResult, Path], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from kiteguard.analysis.cli import main
+
+    _, runs = study
+    out = tmp_path / "model"
+    capsys.readouterr()
+    assert main(["train", str(runs), "--out", str(out), "--window-shift", "1.0",
+                 "--components", "100", "--jobs", "1"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    model = tr.load_model(out / tr.MODEL_FILE)
+    features = [line.split()[1] for line in printed if " CV MCC " in line]
+    assert printed[1] == "windows: 12 upset, 96 nominal from 24 runs"
+    assert features and features == model.features
+    assert f"model: {out / tr.MODEL_FILE}" in printed

@@ -2,7 +2,7 @@
 
 ``kiteguard mc SCENARIO --seeds N --out DIR`` runs the scenario once per seed
 (``first_seed`` .. ``first_seed + N - 1``) through the ensemble runner
-(:mod:`kiteguard.analysis.runner`: local sandboxes or Dask workers, a
+(:mod:`kiteguard.analysis.runs.runner`: local sandboxes or Dask workers, a
 per-run wall-time limit, one record per run in ``DIR/records.jsonl`` as it
 completes; ``--resume`` continues with the seeds not yet recorded, same
 settings required). ``DIR/campaign.json`` holds :func:`statistics` of all
@@ -24,11 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from kiteguard.orchestrator.pumping_cycles import RUPTURE_FORCE
+from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
 
-from . import ccdf
-from .executors import AWEModel
-from .runner import (
+from ..awe import TETHER_RUPTURE
+from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
+from ..runs.executors import AWEModel
+from ..runs.outcomes import CRASH, ERROR, TIMEOUT, Batch, Sample
+from ..runs.runner import (
     CSV_DIR,
     MAX_ERROR_FRACTION,
     Journal,
@@ -40,40 +42,40 @@ from .runner import (
     warn_errors,
     write_json,
 )
-from .subset import CRASH, ERROR, TIMEOUT, Batch, MonteCarloResult, Sample, monte_carlo_result
+from . import ccdf
+from .subset import MonteCarloResult, monte_carlo_result
 
 THRESHOLD_MARGINS = (0.08, 0.10, 0.12, 0.14, 0.16)
 """The paper's margins q of the threshold predictors F_t > F_t,set (1 + q)."""
 
 
 def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
-                 workers: int | None = 2, overrides: Sequence[str] = (),
-                 fmu_dir: str | None = None, progress: bool = False, resume: bool = False,
-                 scheduler: str | None = None, keep_csv: str = "none",
-                 signals: Sequence[str] | None = None, timeout: float | None = None,
+                 overrides: Sequence[str] = (), fmu_dir: str | None = None,
+                 progress: bool = False, options: ExecutionOptions = DEFAULT_EXECUTION,
+                 keep_csv: str = "none", signals: Sequence[str] | None = None,
                  threshold: float | None = None,
-                 max_error_fraction: float = MAX_ERROR_FRACTION,
-                 execution: str = "in_process") -> dict[str, Any]:
+                 max_error_fraction: float = MAX_ERROR_FRACTION) -> dict[str, Any]:
     """Run (or resume) a campaign in ``out``; return and write its statistics.
 
     ``threshold`` None: the limit of the scenario's ``upset`` (2 kN of the tether force at
     the aircraft by default), which also names the signal whose maximum is g.
-    ``execution`` says how the built-in components run (FMUs give the same results).
+    The runs go as ``options`` say (:class:`ExecutionOptions`).
     """
     from kiteguard.orchestrator.scenario import load_scenario
 
     out = Path(out)
-    upset = load_scenario(str(scenario), list(overrides)).upset
+    upset = load_scenario(str(scenario), list(overrides)).upset or TETHER_RUPTURE
     threshold = upset.threshold if threshold is None else threshold
     settings = {"scenario": str(scenario), "overrides": list(overrides),
                 "first_seed": first_seed, "seeds": seeds, "signal": upset.signal,
                 "upset": upset.to_json(), "threshold": threshold,
                 "keep_csv": keep_csv, "signals": list(signals) if signals else None,
-                "timeout_s": timeout}
-    journal = Journal(out, settings, resume)
+                "timeout_s": options.timeout}
+    journal = Journal(out, settings, options.resume)
     model = AWEModel(str(scenario), tuple(overrides), fmu_dir, upset=upset, keep_csv=keep_csv,
                      csv_dir=str((out / CSV_DIR).resolve()), threshold=threshold,
-                     signals=tuple(signals) if signals else None, execution=execution)
+                     signals=tuple(signals) if signals else None,
+                     execution=options.execution)
     model.check()
     items = [(i, Sample(seed=first_seed + i), {"seed": first_seed + i}) for i in range(seeds)]
     bar = None
@@ -84,7 +86,7 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
     try:
         todo = [key for key, _, _ in items if key not in journal.done]
         if todo:
-            with open_executor(model, workers, scheduler, timeout) as executor:
+            with open_executor(model, options) as executor:
                 run_ensemble(journal, executor, items,
                              None if bar is None else (lambda i, o: bar.update()))
         elif bar is not None:

@@ -1,7 +1,7 @@
 """Models and the executors that evaluate them in sandboxes: local processes or Dask workers.
 
 A *model* is a small picklable, hashable spec that a sandbox
-(:mod:`kiteguard.analysis.sandbox`) turns once into a per-sample function
+(:mod:`kiteguard.analysis.runs.sandbox`) turns once into a per-sample function
 ``Sample -> Outcome`` and keeps: for the AWE system that is one
 :class:`~kiteguard.orchestrator.master.System`, built once per sandbox (a
 pythonfmu FMU can be instantiated only once per process) and reused for every
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
@@ -37,18 +36,10 @@ import numpy as np
 
 from kiteguard.orchestrator.upset import Upset
 
+from ..awe import TETHER_RUPTURE, awe_observers
 from . import rundata, sandbox
-from .subset import (
-    CRASH,
-    ERROR,
-    OK,
-    Evaluator,
-    OnResult,
-    Outcome,
-    Sample,
-    complete,
-    outcome_of,
-)
+from .execution import ExecutionOptions
+from .outcomes import CRASH, ERROR, OK, Evaluator, OnResult, Outcome, Sample, complete, outcome_of
 
 KEEP_CSV = ("none", "failures", "all")
 WARM_UP_S = 1.0  # s simulated when a sandbox builds a scenario model
@@ -70,7 +61,7 @@ class AWEModel:
     ``u.reshape(-1, 3)`` (10 Hz samples of eta_u, eta_v, eta_w); or it gives a
     ``seed``. With ``keep_csv`` "all" every run, with "failures" every run that
     is not ok or reaches ``threshold``, writes its kept signals (``signals``,
-    None: :data:`~kiteguard.analysis.rundata.KEPT_SIGNALS`) to ``csv_dir`` as
+    None: :data:`~kiteguard.analysis.runs.rundata.KEPT_SIGNALS`) to ``csv_dir`` as
     :func:`csv_name` (the folder must be reachable from every worker); the outcome
     names it relative to the folder above ``csv_dir`` (the study directory).
     """
@@ -83,7 +74,7 @@ class AWEModel:
     csv_dir: str | None = None
     threshold: float = math.inf
     signals: tuple[str, ...] | None = None
-    execution: str = "in_process"  # how the built-ins run (results are the same either way)
+    execution: str = ExecutionOptions.execution  # how the built-ins run (same results)
 
     @property
     def dimension(self) -> int:
@@ -106,11 +97,11 @@ class AWEModel:
         from kiteguard.orchestrator.scenario import load_scenario
 
         scenario = load_scenario(self.scenario, list(self.overrides))
-        system = System(scenario, self.fmu_dir, self.execution)
+        system = System(scenario, self.fmu_dir, self.execution, awe_observers())
         # the first steps compile the models' kernels (seconds with a cold cache): do it
         # here, so that the per-sample wall-time limit measures simulations only
         system.run(seed=0, stop_time=min(WARM_UP_S, scenario.stop_time))
-        upset = self.upset or scenario.upset
+        upset = self.upset or scenario.upset or TETHER_RUPTURE
         signal = upset.signal
         if signal not in system.log_columns:
             raise ValueError(f"signal {signal!r} is not logged by {self.scenario}")
@@ -150,32 +141,6 @@ def csv_name(sample: Sample) -> str:
         return f"seed{sample.seed}.csv.gz"
     data = np.ascontiguousarray(sample.u, dtype=np.float64).tobytes()
     return hashlib.sha256(data).hexdigest()[:16] + ".csv.gz"
-
-
-@dataclass(frozen=True)
-class AnalyticModel:
-    """One of :mod:`kiteguard.analysis.limit_states`, as a per-sample model.
-
-    ``delay_s`` makes every evaluation take that much longer (a stand-in for an
-    expensive simulation in tests and benchmarks of the runner).
-    """
-
-    problem: str
-    params: tuple[tuple[str, Any], ...] = ()
-    delay_s: float = 0.0
-
-    def build(self) -> Callable[[Sample], Outcome]:
-        """The problem's vectorised g applied to one sample."""
-        from .limit_states import make_problem
-
-        fn = make_problem(self.problem, **dict(self.params)).g
-
-        def evaluate(sample: Sample) -> Outcome:
-            if self.delay_s:
-                time.sleep(self.delay_s)
-            return outcome_of(fn(np.asarray(sample.u, dtype=float)[None, :])[0])
-
-        return evaluate
 
 
 class LocalExecutor(Evaluator):
