@@ -10,10 +10,10 @@ from other sources can never pick up this version's code (or the installed
 pythonfmu's binary needs libpython already in the process, so in each FMU it
 sits behind kiteguard's loader (``orchestrator/fmu_loader.c``, compiled at
 install): ``binaries/linux64/<model>.so`` is the loader, pythonfmu's binary is
-``binaries/linux64/libpythonfmu-export.so`` next to it, and
-``resources/kiteguard_python.txt`` names the building interpreter (its
-executable and shared libpython), which the loader starts in hosts without
-Python.
+``binaries/linux64/libpythonfmu-export.so`` next to it. In a host without
+Python the loader starts the Python of ``$KITEGUARD_PYTHON`` or the ``python3``
+on ``PATH``, which must import the modules ``resources/kiteguard_python.txt``
+lists; nothing in an FMU names a path of the building machine.
 
 Builds are cached: an output folder holds ``build-stamp.json`` with the
 source hash, and nothing is rebuilt while the hash matches.
@@ -21,6 +21,7 @@ source hash, and nothing is rebuilt while the hash matches.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 import json
@@ -28,7 +29,6 @@ import os
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
@@ -42,7 +42,7 @@ from .registry import builtin_slave_class, roles
 
 SOURCE_DIR = Path(fmus_package.__file__).resolve().parent
 STAMP = "build-stamp.json"
-PLATFORM = "linux64"  # the loader's platform (pythonfmu's win64 binary is left as it is)
+PLATFORM = "linux64"  # the loader's platform, the only one the FMUs keep (see _add_loader)
 PYTHONFMU_BINARY = "libpythonfmu-export.so"  # its name next to the loader (fmu_loader.c)
 PYTHON_CONFIG = "kiteguard_python.txt"  # in resources/, read by the loader
 
@@ -74,28 +74,34 @@ def loader_binary() -> Path:
     return Path(spec.origin)
 
 
-def python_config() -> str:
-    """``resources/kiteguard_python.txt``: the interpreter the loader starts in C hosts.
+def runtime_modules(source_dir: Path = SOURCE_DIR) -> list[str]:
+    """Top-level modules the component sources import beyond the standard library and the
+    bundled pythonfmu: what the Python that runs an FMU must be able to import."""
+    names: set[str] = set()
+    for path in source_dir.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names.update(alias.name.split(".")[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+    return sorted(names - set(sys.stdlib_module_names) - {"pythonfmu"})
 
-    ``executable`` (``sys.executable``: its prefix, venv and site-packages are the FMU's
-    environment) and ``libpython``, the shared library with that interpreter's C API; a
-    Python without one gives FMUs that run in Python hosts only.
+
+def python_config() -> str:
+    """``resources/kiteguard_python.txt``, read by the loader in hosts without Python.
+
+    ``requires``: the modules (:func:`runtime_modules`) the Python it finds must import.
+    It names no path of the building machine, so the FMU runs wherever such a Python is.
     """
-    lines = [f"executable {sys.executable}"]
-    library = Path(sysconfig.get_config_var("LIBDIR") or "") / (
-        sysconfig.get_config_var("INSTSONAME") or "")
-    if ".so" in library.name and library.is_file():
-        lines.append(f"libpython {library}")
-    return "\n".join(lines) + "\n"
+    return f"requires {' '.join(runtime_modules())}\n"
 
 
 def source_hash(source_dir: Path = SOURCE_DIR) -> str:
-    """Hash of the component sources, this builder, the loader, the interpreter it names
-    and pythonfmu's version (12 hex digits)."""
+    """Hash of the component sources, this builder, the loader and pythonfmu's version
+    (12 hex digits)."""
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     digest.update(Path(__file__).read_bytes())
     digest.update(loader_binary().read_bytes())
-    digest.update(python_config().encode())
     files = sorted(p for p in source_dir.rglob("*") if p.is_file()
                    and p.suffix in (".py", ".json") and "__pycache__" not in p.parts)
     for path in files:
@@ -139,6 +145,22 @@ _DICT_GUARD = ("# Balances pythonfmu 0.7.0's extra Py_DECREF of this module's __
                "ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))")
 
 
+#: All kiteguard FMUs of one source hash import the one ``PACKAGE`` (``kiteguard_fmus_<hash>``)
+#: of one process's ``sys.modules``, from the extraction folder of the first FMU
+#: instantiated. A host that removes that folder (``fmpy.simulate_fmu`` does after each run)
+#: leaves the package's ``__path__`` and data paths pointing at nothing, and the next FMU's
+#: modules are not found. The entry script then forgets the package, so that it is imported
+#: from the FMU's own ``resources/`` (live instances keep the modules they hold).
+_STALE_PACKAGE_GUARD = (
+    "# The bundled package comes from another FMU's extraction folder, since removed:\n"
+    "# import it again from this one (orchestrator/build.py).\n"
+    "_package = sys.modules.get('PACKAGE')\n"
+    "if _package is not None and not os.path.isfile(_package.__file__ or ''):\n"
+    "    for _name in list(sys.modules):\n"
+    "        if _name.split('.')[0] == 'PACKAGE':\n"
+    "            del sys.modules[_name]")
+
+
 def _build_all(out: Path, digest: str) -> None:
     """Build from a copy of the sources in ``<cache_dir()>/build/<hash>``.
 
@@ -173,8 +195,11 @@ def _build_one(role: str, package: Path, digest: str, dest: Path) -> None:
     script = package.parent / f"kiteguard_{role}_{digest}.py"
     script.write_text(
         f'"""FMU entry point of the kiteguard {role} component."""\n\n'
-        "import ctypes\n\n"
-        f"from {package.name}.{role}.slave import {slave_class}\n\n"
+        "import ctypes\n"
+        "import os\n"
+        "import sys\n\n"
+        f"{_STALE_PACKAGE_GUARD.replace('PACKAGE', package.name)}\n\n"
+        f"from {package.name}.{role}.slave import {slave_class}  # noqa: E402\n\n"
         f"{_DICT_GUARD}\n\n\n"
         f"class kiteguard_{role}({slave_class}):\n"
         f'    """kiteguard {role} (sources {digest})."""\n'
@@ -188,12 +213,19 @@ def _build_one(role: str, package: Path, digest: str, dest: Path) -> None:
 
 
 def _add_loader(built: Path, dest: Path) -> None:
-    """Write ``dest``: the FMU ``built`` with the loader in front of pythonfmu's binary."""
+    """Write ``dest``: the FMU ``built`` with the loader in front of pythonfmu's binary.
+
+    pythonfmu's other binaries (``binaries/win64``) are left out: without the loader they
+    would need Python in the host and skip its status and exit fixes, and they are untested.
+    """
     binary = f"binaries/{PLATFORM}/{built.stem}.so"
     scratch = dest.with_name(f".{dest.name}.tmp")
     with zipfile.ZipFile(built) as src, zipfile.ZipFile(scratch, "w",
                                                         zipfile.ZIP_DEFLATED) as out:
         for item in src.infolist():
+            if item.filename.startswith("binaries/") and not item.filename.startswith(
+                    f"binaries/{PLATFORM}/"):
+                continue
             data = src.read(item)
             if item.filename == binary:
                 item.filename = f"binaries/{PLATFORM}/{PYTHONFMU_BINARY}"
