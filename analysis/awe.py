@@ -253,11 +253,12 @@ def awe_observers() -> list[Any]:
     return [*standard_observers(), PumpingCycleMetrics()]
 
 
-OMEGA_0R = "omega_0r"
-"""The controller's path-rotation bandwidth (rad/s), the setting the pipeline's sweep and
-power stages vary; each study of a scenario records it as a number in its result
+OMEGA_PARAMETER = "omega_0r"
+"""The name of the controller's path-rotation bandwidth (rad/s; default
+:data:`~kiteguard.fmus.common.vehicle.OMEGA_0R`), the setting the pipeline's sweep and power
+stages vary. Each study of a scenario records it under this name, as a number, in its result
 (``summary.json``, ``campaign.json``), so a later stage never reads it back from text."""
-OMEGA_KEY = f"components.controller.parameters.{OMEGA_0R}"
+OMEGA_KEY = f"components.controller.parameters.{OMEGA_PARAMETER}"
 """The scenario override that sets omega_0r."""
 
 
@@ -288,9 +289,9 @@ def study_omega_0r(result: Mapping[str, Any]) -> float:
     """
     from kiteguard.orchestrator.scenario import parse_override
 
-    if result.get(OMEGA_0R) is not None:
-        return float(result[OMEGA_0R])
+    if result.get(OMEGA_PARAMETER) is not None:
+        return float(result[OMEGA_PARAMETER])
     overrides = (result.get("problem") or result).get("overrides") or []
     values = [value for parts, value in map(parse_override, overrides)
               if ".".join(parts) == OMEGA_KEY]
-    return float(values[-1] if values else _controller_default(OMEGA_0R))
+    return float(values[-1] if values else _controller_default(OMEGA_PARAMETER))

@@ -11,7 +11,7 @@ import pytest
 
 from kiteguard.analysis.awe import OMEGA_KEY, study_omega_0r
 from kiteguard.analysis.cli import main
-from kiteguard.analysis.pipeline import DEFAULTS, Pipeline
+from kiteguard.analysis.pipeline import Pipeline, defaults
 from kiteguard.analysis.reports.study_report import render
 from kiteguard.analysis.runs.layout import StudyLayout
 
@@ -20,6 +20,7 @@ DIVE = ["--set", "components.aircraft.parameters.position0_O_z=-0.5",  # every r
         "--set", "components.aircraft.parameters.velocity0_O_z=20.0",  # its first steps
         "--set", "stop_time=1.0"]
 CCDF = {"ccdf.json", "ccdf.png"}  # the result's curve, beside the layout's files
+OMEGAS = (0.025, 0.05, 0.075, 0.1)  # the committed studies' omega_0r
 
 
 def _files(folder: Path) -> set[Path]:
@@ -46,16 +47,17 @@ def test_the_names_are_those_of_the_committed_studies(tmp_path: Path) -> None:
     assert [s.root.name for s in paper.omega_studies("sweep")] == [
         "w0.025", "w0.05", "w0.075", "w0.1"]
     assert all(s.summary.is_file() for s in paper.omega_studies("sweep"))
-    assert all(paper.power(w).campaign.is_file() for w in DEFAULTS["omega_0r"])
+    assert all(paper.power(w).campaign.is_file() for w in OMEGAS)
 
 
 def test_the_pipeline_stages_are_the_layout_folders_and_markers(tmp_path: Path) -> None:
-    stages = Pipeline(DEFAULTS | {"scenario": "project"}, tmp_path).stages()
-    at, ref = StudyLayout(tmp_path), DEFAULTS["reference_omega_0r"]
+    settings = defaults() | {"scenario": "project"}
+    stages = Pipeline(settings, tmp_path).stages()
+    at, ref, omegas = StudyLayout(tmp_path), settings["reference_omega_0r"], settings["omega_0r"]
     assert [(at.relative(s.folder), s.marker.relative_to(tmp_path).as_posix(), s.omega_0r)
             for s in stages] == [
-        *((f"sweep/w{w:g}", f"sweep/w{w:g}/summary.json", w) for w in DEFAULTS["omega_0r"]),
-        *((f"power/w{w:g}", f"power/w{w:g}/campaign.json", w) for w in DEFAULTS["omega_0r"]),
+        *((f"sweep/w{w:g}", f"sweep/w{w:g}/summary.json", w) for w in omegas),
+        *((f"power/w{w:g}", f"power/w{w:g}/campaign.json", w) for w in omegas),
         ("train_ss", "train_ss/summary.json", ref), ("test_ss", "test_ss/summary.json", ref),
         ("model", "model/train.json", None), ("evaluate", "evaluate/detection.json", None),
         ("mechanism", "mechanism/mechanism.json", None),
@@ -103,7 +105,7 @@ def test_committed_studies_without_the_field_give_their_omega(study: str) -> Non
 
 def test_the_committed_pipeline_study_gives_its_omega_per_folder() -> None:
     paper = StudyLayout(STUDIES / "paper")
-    for w in DEFAULTS["omega_0r"]:
+    for w in OMEGAS:
         assert study_omega_0r(json.loads(paper.sweep(w).summary.read_text())) == w
         assert study_omega_0r(json.loads(paper.power(w).campaign.read_text())) == w
 

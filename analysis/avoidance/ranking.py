@@ -55,7 +55,13 @@ from scipy.stats import beta
 
 from ..runs.layout import StudyLayout
 from . import paper_reference as paper
-from .loss import DAY, LossParameters, break_even_downtime, relative_loss
+from .loss import (
+    DAY,
+    MAX_DOWNTIME_DAYS,
+    LossParameters,
+    break_even_downtime,
+    relative_loss,
+)
 
 TABLE_DOWNTIMES_DAYS = (1.0, 7.0, 30.0, 90.0)
 """Downtimes (d) the markdown table and the JSON's ranking give L / E_pc at."""
@@ -202,7 +208,7 @@ def _interval(row: dict[str, Any], key: str) -> list[float] | None:
 
 
 def rank(rows: Sequence[dict[str, Any]], params: LossParameters = paper.LOSS_PARAMETERS,
-         max_days: float = 90.0, measured: bool = False) -> dict[str, Any]:
+         max_days: float = MAX_DOWNTIME_DAYS, measured: bool = False) -> dict[str, Any]:
     """The ranking of a detection table: every row with its intervals, losses and paper row.
 
     ``params``: the loss inputs (default the paper's); ``measured``: each row's own
@@ -329,11 +335,9 @@ def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
     are the confidence intervals. "No predictor" (0, 100 %) is left out, as in the
     paper.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..figures import figure, save
 
-    fig = Figure(figsize=(6.4, 4.4))
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(6.4, 4.4))
     ax = fig.add_subplot()
     ax.set_title("predictors in the loop: misses against false alarms")
     rows = [p for p in result["predictors"] if p["kind"] != "none"]
@@ -366,8 +370,7 @@ def fp_fn_figure(result: dict[str, Any], path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    return path
+    return save(fig, path, dpi=130)
 
 
 def loss_figure(result: dict[str, Any], path: Path) -> Path:
@@ -378,13 +381,11 @@ def loss_figure(result: dict[str, Any], path: Path) -> Path:
     Log scale: the predictors' losses lie orders of magnitude below "no
     predictor"'s at long downtimes.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..figures import figure, save
 
     days = downtime_grid(result["max_days"])
     params = LossParameters(**result["loss_parameters"])
-    fig = Figure(figsize=(10.0, 4.4))
-    FigureCanvasAgg(fig)
+    fig = figure(figsize=(10.0, 4.4))
     axes = fig.subplots(1, 2, sharey=True)
     measured = result["measured_p_em"]
     p_em = "measured P_em" if measured else f"P_em {params.P_em:.3g} W"
@@ -405,12 +406,11 @@ def loss_figure(result: dict[str, Any], path: Path) -> Path:
         ax.legend(fontsize=7)
     axes[0].set_ylabel("L / E_pc")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    return path
+    return save(fig, path, dpi=130)
 
 
 def write(rows: Sequence[dict[str, Any]], out_dir: str | Path,
-          params: LossParameters = paper.LOSS_PARAMETERS, max_days: float = 90.0,
+          params: LossParameters = paper.LOSS_PARAMETERS, max_days: float = MAX_DOWNTIME_DAYS,
           measured: bool = False) -> dict[str, Path]:
     """Rank ``rows`` and write ranking.json, ranking.md and the two figures into ``out_dir``."""
     out = Path(out_dir)

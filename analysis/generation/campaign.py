@@ -27,7 +27,7 @@ import numpy as np
 
 from kiteguard.fmus.common.vehicle import RUPTURE_FORCE
 
-from ..awe import OMEGA_0R, TETHER_RUPTURE, controller_parameter
+from ..awe import OMEGA_PARAMETER, TETHER_RUPTURE, controller_parameter
 from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.executors import AWEModel
 from ..runs.layout import StudyLayout
@@ -103,7 +103,8 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
     stats = clean({**statistics(records, threshold), "probabilities": mc.summary(),
                    "errors": error_report(records, max_error_fraction)})
     # omega_0r beside the settings, not in them: campaigns made before it was recorded resume
-    write_json(layout.campaign, {**settings, OMEGA_0R: controller_parameter(loaded, OMEGA_0R),
+    write_json(layout.campaign, {**settings,
+                                 OMEGA_PARAMETER: controller_parameter(loaded, OMEGA_PARAMETER),
                                  **stats})
     ccdf.write(out, mc.ccdf, threshold, f"{Path(scenario).stem}: {len(records)} runs")
     warn_errors(stats["errors"], str(out))

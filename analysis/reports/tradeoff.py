@@ -20,10 +20,12 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from kiteguard.fmus.common.vehicle import OMEGA_0R
+
 from ..awe import study_omega_0r
 from ..runs.layout import StudyLayout
 
-REFERENCE_OMEGA = 0.05  # rad/s, the paper's omega_0r
+REFERENCE_OMEGA = OMEGA_0R  # rad/s, the paper's omega_0r, the controller's default
 PAPER = {0.05: (0.0, 2e-7), 0.075: (0.28, 1.9e3 * 2e-7), 0.1: (0.33, 1.3e4 * 2e-7)}
 """The paper's points: omega_0r -> (relative power gain, p_f per cycle)."""
 
@@ -84,12 +86,10 @@ def markdown(rows: list[dict]) -> str:
 
 def figure(rows: list[dict], path: Path) -> Path:
     """Relative power gain against p_f per cycle, every profile and the paper's points."""
-    import matplotlib
+    from .. import figures
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig = figures.figure(figsize=(6.4, 4.2))
+    ax = fig.subplots()
     for profile in sorted({r["profile"] for r in rows}):
         mine = sorted((r for r in rows if r["profile"] == profile and r["power_gain"] is not None),
                       key=lambda r: r["omega_0r"])
@@ -106,9 +106,7 @@ def figure(rows: list[dict], path: Path) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return figures.save(fig, path, dpi=120)
 
 
 def write(points: list[Point], out: Path) -> Path:
