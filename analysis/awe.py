@@ -53,7 +53,7 @@ Definitions (``t_i`` the logged times, all quantities SI):
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -68,6 +68,9 @@ from kiteguard.fmus.common.vehicle import (
 )
 from kiteguard.orchestrator.observers import standard_observers
 from kiteguard.orchestrator.upset import Upset
+
+if TYPE_CHECKING:
+    from kiteguard.orchestrator.scenario import Scenario
 
 REACTION_SHIFT = 0.2
 """Delta T_r (s) of the paper: a predictor must flag an upset at least this long before
@@ -270,7 +273,7 @@ def _controller_default(name: str) -> Any:
     return defaults(PumpingCycleController.PARAMETERS)[name]
 
 
-def controller_parameter(scenario: Any, name: str) -> Any:
+def controller_parameter(scenario: Scenario, name: str) -> Any:
     """A parameter of a loaded scenario's ``controller`` as it flies: the scenario's value
     (overrides applied), else the controller's default; None if there is no controller."""
     controller = scenario.components.get("controller")
