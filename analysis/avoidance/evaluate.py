@@ -53,6 +53,7 @@ from ..runs.runner import (
     write_json,
 )
 from . import FP_SEEDS, NOMINAL_FIRST_SEED
+from .ranking import percent
 
 MONITOR = "components.monitor."
 
@@ -284,10 +285,6 @@ def detection_table(predictors: Sequence[Predictor],
     return rows
 
 
-def _pct(x: float | None) -> str:
-    return "-" if x is None else f"{100 * x:.2f} %"
-
-
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The detection table as markdown, one line per predictor."""
     lines = ["| predictor | Pr(FP) (false alarms / nominal cycles) | Pr(FP), Eq. pr_false_pos "
@@ -296,9 +293,9 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
     for r in rows:
         energy, p_em = r["energy_per_false_alarm_J"], r["p_em_W"]
         lines.append(
-            f"| {r['predictor']} | {_pct(r['pr_fp'])} ({r['n_false_alarms']} / "
-            f"{r['n_fp_trials']}) | {_pct(r.get('pr_fp_eq'))} | {_pct(r['pr_fn'])} "
+            f"| {r['predictor']} | {percent(r['pr_fp'])} ({r['n_false_alarms']} / "
+            f"{r['n_fp_trials']}) | {percent(r.get('pr_fp_eq'))} | {percent(r['pr_fn'])} "
             f"({r['n_missed']} / {r['n_fn_trials']}) | "
-            f"{'-' if energy is None else f'{energy / 1e3:.1f} kJ'} | "
-            f"{'-' if p_em is None else f'{p_em / 1e3:.2f} kW'} |")
+            f"{'–' if energy is None else f'{energy / 1e3:.1f} kJ'} | "
+            f"{'–' if p_em is None else f'{p_em / 1e3:.2f} kW'} |")
     return "\n".join(lines) + "\n"

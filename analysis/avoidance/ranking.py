@@ -252,11 +252,13 @@ def downtime_grid(max_days: float, n: int = 1000) -> np.ndarray:
     return np.linspace(1 / 24, max_days, n)
 
 
-def _percent(p: float | None, digits: int = 2) -> str:
+def percent(p: float | None, digits: int = 2) -> str:
+    """A probability in % for the tables; "–" for none."""
     return "–" if p is None else f"{100 * p:.{digits}f} %"
 
 
-def _ci(ci: list[float] | None) -> str:
+def percent_interval(ci: Sequence[float] | None) -> str:
+    """A confidence interval in %, " (low–high)", to follow :func:`percent`; "" for none."""
     return "" if ci is None else f" ({100 * ci[0]:.3g}–{100 * ci[1]:.3g})"
 
 
@@ -272,12 +274,12 @@ def markdown(result: dict[str, Any]) -> str:
     ]
     for p in result["predictors"]:
         ref = p["paper_row"]
-        fp = _percent(p["pr_fp"]) + _ci(p["pr_fp_ci"])
+        fp = percent(p["pr_fp"]) + percent_interval(p["pr_fp_ci"])
         if p.get("pr_fp_eq") is not None:
-            fp += f"; Eq. pr_false_pos: {_percent(p['pr_fp_eq'])}"
-        lines.append(f"| {p['predictor']} | {fp} | {_percent(ref and ref['pr_fp'])} | "
-                     f"{_percent(p['pr_fn'])}{_ci(p['pr_fn_ci'])} | "
-                     f"{_percent(ref and ref['pr_fn'])} |")
+            fp += f"; Eq. pr_false_pos: {percent(p['pr_fp_eq'])}"
+        lines.append(f"| {p['predictor']} | {fp} | {percent(ref and ref['pr_fp'])} | "
+                     f"{percent(p['pr_fn'])}{percent_interval(p['pr_fn_ci'])} | "
+                     f"{percent(ref and ref['pr_fn'])} |")
     head = "| predictor | " + " | ".join(f"{d:g} d" for d in days) + " |"
     rule = "|---|" + "---:|" * len(days)
     params = result["loss_parameters"]

@@ -30,6 +30,7 @@ from kiteguard.fmus.monitor.svm import wind_w
 from kiteguard.orchestrator.upset import Upset
 
 from ..avoidance.case_figure import FLAG, TRACES, read_traces, trigger_times
+from ..avoidance.ranking import percent
 from ..figures import figure, png
 from .mechanism import (
     ACCEL,
@@ -41,7 +42,7 @@ from .mechanism import (
     limit_states,
     measure,
 )
-from .study_report import _beside, _g, _img, _json, _missing, _pct, _table
+from .study_report import _beside, _g, _img, _json, _missing, _table
 
 ROWS_SHOWN = 40  # upset runs listed in the page (all of them are in mechanism.md)
 ZOOM = 5.0  # s either side of the trigger in the wind figure (the paper's zoom)
@@ -105,10 +106,11 @@ def _mechanism_beside(result: dict[str, Any]) -> list[tuple[str, str, str, str]]
     if s["bang_bang_share"] is not None:
         share = s["bang_bang_share"]
         rows.append((f"bang-bang precursor (≥ {BANG_BANG_SWITCHES} limit switches in the last "
-                     f"{result['window_s']:g} s)", f"{s['n_bang_bang']} of {n} ({_pct(share, 0)})",
+                     f"{result['window_s']:g} s)",
+                     f"{s['n_bang_bang']} of {n} ({percent(share, 0)})",
                      "the winch acceleration jumps between its limits with rising frequency "
                      "before the break",
-                     f"Our winch spends a median {_pct(med['accel_at_limit_share'], 0)} of the "
+                     f"Our winch spends a median {percent(med['accel_at_limit_share'], 0)} of the "
                      f"last {result['window_s']:g} s at a limit and switches a median "
                      f"{_g(med['limit_switches'])} times, so "
                      + ("the paper's precursor is ours too." if share >= 0.5 else
@@ -118,9 +120,9 @@ def _mechanism_beside(result: dict[str, Any]) -> list[tuple[str, str, str, str]]
     above = s.get("airspeed_above_paper_share")
     if above is not None:
         rows.append(("airspeed at the upset", f"median {_g(med['airspeed_at_upset_m_s'])} m/s, "
-                     f"{_pct(above, 0)} above {PAPER_AIRSPEED:g} m/s",
+                     f"{percent(above, 0)} above {PAPER_AIRSPEED:g} m/s",
                      f"an upset is likely above {PAPER_AIRSPEED:g} m/s whatever alpha",
-                     f"{_pct(above, 0)} of our upsets happen above {PAPER_AIRSPEED:g} m/s, at "
+                     f"{percent(above, 0)} of our upsets happen above {PAPER_AIRSPEED:g} m/s, at "
                      f"a median alpha of {_g(med['alpha_at_upset_deg'])} deg."))
     rows += _lead_beside(result["lead_times"])
     sep = result["airspeed_alpha"].get("separation")
@@ -178,7 +180,7 @@ def mechanism_section(d: Path) -> str:
          "at accel limit", "limit switches", "reel speed at peak (m/s)",
          "airspeed at peak (m/s)", "alpha at peak (deg)"),
         [(r["id"], f"{r['g']:.0f}", _g(r["t_upset_s"], 4), _g(r["t_in_cycle_s"]),
-          r["flight_mode_name"], _g(r["force_rise_2s_N"]), _pct(r["accel_at_limit_share"], 0),
+          r["flight_mode_name"], _g(r["force_rise_2s_N"]), percent(r["accel_at_limit_share"], 0),
           _g(r["limit_switches"]), _g(r["reel_speed_at_peak_m_s"]),
           _g(r["airspeed_at_peak_m_s"]), _g(r["alpha_at_peak_deg"])) for r in rows],
         left=(4,)))
@@ -253,7 +255,7 @@ def _case_beside(flights: dict[str, Trace], upset: Upset, t_upset: float | None,
     if row is not None and row["limit_switches"] is not None:
         rows.append(("winch acceleration before the rupture",
                      f"{row['limit_switches']} limit switches, "
-                     f"{_pct(row['accel_at_limit_share'], 0)} at a limit in the last 2 s",
+                     f"{percent(row['accel_at_limit_share'], 0)} at a limit in the last 2 s",
                      "saturates, then jumps between the limits with rising frequency",
                      f"In the 2 s before this rupture our winch switches "
                      f"{row['limit_switches']} times between its limits, "
@@ -265,9 +267,9 @@ def _case_beside(flights: dict[str, Trace], upset: Upset, t_upset: float | None,
         held = (with_["time"] >= t_alarm) & (with_["time"] <= t_alarm + HELD)
         upper = float(np.mean(limit_states(with_[ACCEL][held]) > 0))
         rows.append((f"winch acceleration in the {HELD:g} s after the trigger",
-                     f"{_pct(upper, 0)} at the upper limit", "stays at the upper limit",
+                     f"{percent(upper, 0)} at the upper limit", "stays at the upper limit",
                      f"With the avoidance our winch is at its upper limit (|a| ≥ {AT_LIMIT:g} "
-                     f"of the limit) {_pct(upper, 0)} of the first {HELD:g} s, "
+                     f"of the limit) {percent(upper, 0)} of the first {HELD:g} s, "
                      + ("as the paper's stays." if upper >= 0.9 else
                         "where the paper's stays there throughout.")))
     t_ref = t_alarm if t_alarm is not None else t_upset

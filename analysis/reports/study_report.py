@@ -36,7 +36,13 @@ from typing import Any
 from kiteguard.orchestrator.upset import Upset
 
 from ..avoidance import paper_reference as paper
-from ..avoidance.ranking import check_rows, confidence_interval, load_table
+from ..avoidance.ranking import (
+    check_rows,
+    confidence_interval,
+    load_table,
+    percent,
+    percent_interval,
+)
 from ..awe import TETHER_RUPTURE
 from ..figures import figure, png
 from .tradeoff import PAPER as PAPER_OMEGA
@@ -78,14 +84,6 @@ def _json(path: Path) -> Any | None:
 
 def _g(x: float | None, digits: int = 3) -> str:
     return "–" if x is None else f"{x:.{digits}g}"
-
-
-def _pct(x: float | None, digits: int = 2) -> str:
-    return "–" if x is None else f"{100 * x:.{digits}f} %"
-
-
-def _ci_pct(ci: Sequence[float] | None) -> str:
-    return "" if ci is None else f" ({100 * ci[0]:.3g}–{100 * ci[1]:.3g})"
 
 
 def _table(head: Sequence[str], rows: Sequence[Sequence[Any]],
@@ -487,8 +485,8 @@ def _fp_sentence(r: dict[str, Any], ref: dict[str, Any], q99: float | None) -> s
     """Why our Pr(FP) differs from the paper's, from the counts and the nominal peaks."""
     k, n, ci = r["n_false_alarms"], r["n_fp_trials"], r["pr_fp_ci"]
     if not _differs(*ci, ref["pr_fp"]):
-        return (f"The paper's {_pct(ref['pr_fp'])} lies in our 95 % interval from {n} cycles"
-                + (f" (0 of {n} bounds Pr(FP) only below {_pct(ci[1])})." if k == 0 else "."))
+        return (f"The paper's {percent(ref['pr_fp'])} lies in our 95 % interval from {n} cycles"
+                + (f" (0 of {n} bounds Pr(FP) only below {percent(ci[1])})." if k == 0 else "."))
     times = (f"{_times(r['pr_fp'] / ref['pr_fp'])} times" if ref["pr_fp"] > 0
              else "above the 0.005 % under")
     if r["kind"] == "threshold" and q99 is not None:
@@ -497,7 +495,7 @@ def _fp_sentence(r: dict[str, Any], ref: dict[str, Any], q99: float | None) -> s
                 f"quantile is F_set + {100 * q99:.1f} % against the paper's F_set + "
                 f"{100 * paper.PEAK_Q99_MARGIN:g} % (this threshold lies {where} it).")
     return (f"Ours ({k} of {n}) is {times} the paper's, outside our 95 % interval"
-            f"{_ci_pct(ci)} %.")
+            f"{percent_interval(ci)} %.")
 
 
 def _fn_sentence(r: dict[str, Any], ref: dict[str, Any], rows: Sequence[dict[str, Any]],
@@ -508,8 +506,8 @@ def _fn_sentence(r: dict[str, Any], ref: dict[str, Any], rows: Sequence[dict[str
     if not _differs(*ci, ref["pr_fn"]):
         if k == 0:
             return (f"None of our {n} ruptures is missed, which bounds Pr(FN) only below "
-                    f"{_pct(ci[1], 1)} (about 3/{n}); the paper replayed {paper_n}.")
-        return (f"The paper's {_pct(ref['pr_fn'])} lies in our 95 % interval from {n} "
+                    f"{percent(ci[1], 1)} (about 3/{n}); the paper replayed {paper_n}.")
+        return (f"The paper's {percent(ref['pr_fn'])} lies in our 95 % interval from {n} "
                 f"ruptures (the paper's {paper_n}).")
     if r["kind"] == "threshold":
         lower = [t for t in rows if t["kind"] == "threshold" and t["margin"] < r["margin"]]
@@ -525,9 +523,10 @@ def _fn_sentence(r: dict[str, Any], ref: dict[str, Any], rows: Sequence[dict[str
                     f"of {n} remain, so part of our misses are late warnings.")
     if r["kind"] == "svm" and features:
         return (f"Our SVM on {', '.join(features)} misses {k} of {n}, outside the 95 % "
-                f"interval{_ci_pct(ci)} %; the paper's, on {len(paper.FEATURES)} features "
-                f"learnt from {paper.TRAINING_RUPTURES} ruptures, misses {_pct(ref['pr_fn'])}.")
-    return (f"The paper's {_pct(ref['pr_fn'])} lies outside our 95 % interval{_ci_pct(ci)} % "
+                f"interval{percent_interval(ci)} %; the paper's, on {len(paper.FEATURES)} features "
+                f"learnt from {paper.TRAINING_RUPTURES} ruptures, misses {percent(ref['pr_fn'])}.")
+    return (f"The paper's {percent(ref['pr_fn'])} lies outside our 95 % interval"
+            f"{percent_interval(ci)} % "
             f"from {n} ruptures, so the difference is not sampling"
             + ("; no lower threshold was flown to tell late warnings from ruptures the "
                "avoidance cannot prevent." if r["kind"] == "threshold" else "."))
@@ -557,7 +556,9 @@ def _counted(r: dict[str, Any], key: str) -> str:
     """A detection rate with its count and interval, e.g. ``3.50 % (35/1000) (2.45–4.83)``."""
     n = r[f"n_{key}_trials"]
     k = r["n_false_alarms" if key == "fp" else "n_missed"]
-    return "–" if n is None else f"{_pct(r[f'pr_{key}'])} ({k}/{n}){_ci_pct(r[f'pr_{key}_ci'])}"
+    if n is None:
+        return "–"
+    return f"{percent(r[f'pr_{key}'])} ({k}/{n}){percent_interval(r[f'pr_{key}_ci'])}"
 
 
 def detection_section(loaded: Detection | None, q99: float | None,
@@ -572,9 +573,9 @@ def detection_section(loaded: Detection | None, q99: float | None,
         ref = paper.row(r["paper"]) if r["paper"] else None
         energy, p_em = r.get("energy_per_false_alarm_J"), r.get("p_em_W")
         table.append((
-            r["predictor"], _counted(r, "fp"), _pct(r.get("pr_fp_eq")),
-            _pct(ref and ref["pr_fp"]), _counted(r, "fn"),
-            _pct(ref and ref["pr_fn"]), _pct(r.get("avoided_fraction"), 1),
+            r["predictor"], _counted(r, "fp"), percent(r.get("pr_fp_eq")),
+            percent(ref and ref["pr_fp"]), _counted(r, "fn"),
+            percent(ref and ref["pr_fn"]), percent(r.get("avoided_fraction"), 1),
             "–" if energy is None else f"{energy / 1e3:.0f} kJ",
             "–" if p_em is None else f"{p_em / 1e3:.2f} kW"))
     parts.append(_table(("predictor", "Pr(FP) counted (k/n, 95 % interval)",
@@ -591,11 +592,11 @@ def detection_section(loaded: Detection | None, q99: float | None,
         if ref is None or r["kind"] == "none":
             continue
         if r["pr_fp_ci"] is not None:
-            beside.append((f"{r['predictor']}: Pr(FP)", _pct(r["pr_fp"]), _pct(ref["pr_fp"]),
+            beside.append((f"{r['predictor']}: Pr(FP)", percent(r["pr_fp"]), percent(ref["pr_fp"]),
                            _fp_sentence(r, ref, q99)))
         if r["pr_fn_ci"] is not None:
-            beside.append((f"{r['predictor']}: Pr(not prevented | rupture)", _pct(r["pr_fn"]),
-                           _pct(ref["pr_fn"]), _fn_sentence(r, ref, rows, features)))
+            beside.append((f"{r['predictor']}: Pr(not prevented | rupture)", percent(r["pr_fn"]),
+                           percent(ref["pr_fn"]), _fn_sentence(r, ref, rows, features)))
     parts.append(_beside(beside))
     return "\n".join(parts)
 
@@ -644,8 +645,8 @@ def _ranking_sentence(result: dict[str, Any]) -> str:
     if lead["paper"] == theirs[0]["predictor"] and len(ours) > 1 and len(theirs) > 1:
         ref = paper.row(lead["paper"])
         return (f"{text}, as the paper's {ref['predictor']} does; it misses "
-                f"{_pct(lead['pr_fn'], 1)} of the ruptures against the paper's "
-                f"{_pct(ref['pr_fn'])}, so the miss term (p_f {p_f:.2g} x Pr(not prevented) x "
+                f"{percent(lead['pr_fn'], 1)} of the ruptures against the paper's "
+                f"{percent(ref['pr_fn'])}, so the miss term (p_f {p_f:.2g} x Pr(not prevented) x "
                 f"downtime) lets {ours[1]['predictor']} overtake it at "
                 f"{ours[1]['from_days']:.3g} d, not {theirs[1]['from_days']:.3g} d.")
     if len(ours) == 1:
@@ -699,7 +700,7 @@ def case_section(d: Path, rows: Sequence[dict[str, Any]] | None) -> str:
     parts.append(_img_file(d / "case" / "case.png", "case figure"))
     svm = next((r for r in rows or () if r["kind"] == "svm"), None)
     why = ("The paper shows one rupture its SVM avoids; "
-           + (f"our SVM avoids {_pct(svm['avoided_fraction'], 0)} of the test ruptures, "
+           + (f"our SVM avoids {percent(svm['avoided_fraction'], 0)} of the test ruptures, "
               f"this case is flown with {case.get('predictor')}." if svm is not None
               and svm.get("avoided_fraction") is not None else
               f"this case is flown with {case.get('predictor')}."))
