@@ -45,11 +45,9 @@ from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.outcomes import CRASH, OK, Sample
 from ..runs.runner import (
     MAX_ERROR_FRACTION,
-    Journal,
     StudyError,
     error_report,
-    open_executor,
-    run_ensemble,
+    fly,
     write_json,
 )
 from . import FP_SEEDS, NOMINAL_FIRST_SEED
@@ -149,24 +147,8 @@ def _fly(journal_dir: Path, settings: dict[str, Any], model: Any,
          items: list[tuple[int, Sample, dict[str, Any]]], options: ExecutionOptions,
          progress: str | None) -> dict[int, dict[str, Any]]:
     """Records by id of ``items`` flown by ``model``, through a resumable journal."""
-    journal = Journal(journal_dir, settings, options.resume)
-    bar = None
-    try:
-        todo = [key for key, _, _ in items if key not in journal.done]
-        if progress is not None:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(items), initial=len(items) - len(todo), desc=progress,
-                       unit="run")
-        if todo:
-            with open_executor(model, options) as executor:
-                run_ensemble(journal, executor, items,
-                             None if bar is None else (lambda i, o: bar.update()))
-    finally:
-        journal.close()
-        if bar is not None:
-            bar.close()
-    return {int(r["id"]): r for r in journal.records()}
+    return {int(r["id"]): r for r in fly(journal_dir, settings, model, items, options,
+                                          progress)}
 
 
 def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],

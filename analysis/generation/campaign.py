@@ -33,12 +33,10 @@ from ..runs.outcomes import CRASH, ERROR, TIMEOUT, Batch, Sample
 from ..runs.runner import (
     CSV_DIR,
     MAX_ERROR_FRACTION,
-    Journal,
     clean,
     error_report,
-    open_executor,
+    fly,
     record_outcome,
-    run_ensemble,
     warn_errors,
     write_json,
 )
@@ -71,31 +69,14 @@ def run_campaign(scenario: str, out: Path, seeds: int, first_seed: int = 0,
                 "upset": upset.to_json(), "threshold": threshold,
                 "keep_csv": keep_csv, "signals": list(signals) if signals else None,
                 "timeout_s": options.timeout}
-    journal = Journal(out, settings, options.resume)
     model = AWEModel(str(scenario), tuple(overrides), fmu_dir, upset=upset, keep_csv=keep_csv,
                      csv_dir=str((out / CSV_DIR).resolve()), threshold=threshold,
                      signals=tuple(signals) if signals else None,
                      execution=options.execution)
     model.check()
     items = [(i, Sample(seed=first_seed + i), {"seed": first_seed + i}) for i in range(seeds)]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=seeds, desc=f"{Path(scenario).stem} runs", unit="run")
-    try:
-        todo = [key for key, _, _ in items if key not in journal.done]
-        if todo:
-            with open_executor(model, options) as executor:
-                run_ensemble(journal, executor, items,
-                             None if bar is None else (lambda i, o: bar.update()))
-        elif bar is not None:
-            bar.update(seeds)
-    finally:
-        journal.close()
-        if bar is not None:
-            bar.close()
-    records = journal.records()
+    records = fly(out, settings, model, items, options,
+                  f"{Path(scenario).stem} runs" if progress else None)
     mc = estimate(records, threshold)
     stats = clean({**statistics(records, threshold), "probabilities": mc.summary(),
                    "errors": error_report(records, max_error_fraction)})

@@ -149,6 +149,35 @@ def run_ensemble(journal: Journal, evaluator: Evaluator,
     return complete(outcomes)
 
 
+def fly(out: Path, settings: dict[str, Any], model: Any,
+        items: Sequence[tuple[int, Sample, dict[str, Any]]], options: ExecutionOptions,
+        progress: str | None = None) -> list[dict[str, Any]]:
+    """The records of ``items`` run by ``model`` through the resumable journal in ``out``.
+
+    Recorded items are taken from the journal (``options.resume``), the others run as
+    ``options`` say; the journal is closed whatever happens, so a kill loses nothing
+    recorded. ``progress`` names a progress bar (tqdm) that counts every item.
+    """
+    journal = Journal(out, settings, options.resume)
+    bar = None
+    if progress is not None:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(items), desc=progress, unit="run")
+    try:
+        if any(key not in journal.done for key, _, _ in items):
+            with open_executor(model, options) as executor:
+                run_ensemble(journal, executor, items,
+                             None if bar is None else (lambda i, o: bar.update()))
+        elif bar is not None:
+            bar.update(len(items))
+    finally:
+        journal.close()
+        if bar is not None:
+            bar.close()
+    return journal.records()
+
+
 @contextlib.contextmanager
 def open_executor(model: Any, options: ExecutionOptions) -> Iterator[Evaluator]:
     """The options' local sandboxes (all cores unless ``workers``) or Dask ``scheduler``."""
