@@ -113,8 +113,8 @@ def test_the_committed_pipeline_study_gives_its_omega_per_folder() -> None:
 def test_tradeoff_and_report_of_the_committed_studies_are_remade_byte_for_byte(
         tmp_path: Path) -> None:
     folder = STUDIES / "omega_0r"
-    points = [f"{p}={folder}/ss_{p}_w{w}:{folder}/mc_{p}_w{w}" for p in ("paper", "project")
-              for w in ("0.025", "0.05", "0.075", "0.1")]
+    points = [f"{p}={folder}/ss_{p}_w{w}:{folder}/mc_{p}_w{w}"  # the committed order
+              for w in ("0.025", "0.05", "0.075", "0.1") for p in ("paper", "project")]
     assert main(["tradeoff", "--out", str(tmp_path), *points]) == 0
     for name in ("tradeoff.md", "tradeoff.json"):
         assert (tmp_path / name).read_bytes() == (folder / name).read_bytes()

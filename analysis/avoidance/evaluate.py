@@ -46,14 +46,13 @@ from ..runs.layout import StudyLayout
 from ..runs.outcomes import CRASH, OK, Sample
 from ..runs.runner import (
     MAX_ERROR_FRACTION,
-    Journal,
     StudyError,
     error_report,
-    open_executor,
-    run_ensemble,
+    fly,
     write_json,
 )
 from . import FP_SEEDS, NOMINAL_FIRST_SEED
+from .ranking import percent
 
 MONITOR = "components.monitor."
 
@@ -161,24 +160,8 @@ def _fly(journal_dir: Path, settings: dict[str, Any], model: Any,
          items: list[tuple[int, Sample, dict[str, Any]]], options: ExecutionOptions,
          progress: str | None) -> dict[int, dict[str, Any]]:
     """Records by id of ``items`` flown by ``model``, through a resumable journal."""
-    journal = Journal(journal_dir, settings, options.resume)
-    bar = None
-    try:
-        todo = [key for key, _, _ in items if key not in journal.done]
-        if progress is not None:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(items), initial=len(items) - len(todo), desc=progress,
-                       unit="run")
-        if todo:
-            with open_executor(model, options) as executor:
-                run_ensemble(journal, executor, items,
-                             None if bar is None else (lambda i, o: bar.update()))
-    finally:
-        journal.close()
-        if bar is not None:
-            bar.close()
-    return {int(r["id"]): r for r in journal.records()}
+    return {int(r["id"]): r for r in fly(journal_dir, settings, model, items, options,
+                                          progress)}
 
 
 def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
@@ -299,10 +282,6 @@ def detection_table(predictors: Sequence[Predictor],
     return rows
 
 
-def _pct(x: float | None) -> str:
-    return "-" if x is None else f"{100 * x:.2f} %"
-
-
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
     """The detection table as markdown, one line per predictor."""
     lines = ["| predictor | Pr(FP) (false alarms / nominal cycles) | Pr(FP), Eq. pr_false_pos "
@@ -311,9 +290,9 @@ def markdown(rows: Sequence[dict[str, Any]]) -> str:
     for r in rows:
         energy, p_em = r["energy_per_false_alarm_J"], r["p_em_W"]
         lines.append(
-            f"| {r['predictor']} | {_pct(r['pr_fp'])} ({r['n_false_alarms']} / "
-            f"{r['n_fp_trials']}) | {_pct(r.get('pr_fp_eq'))} | {_pct(r['pr_fn'])} "
+            f"| {r['predictor']} | {percent(r['pr_fp'])} ({r['n_false_alarms']} / "
+            f"{r['n_fp_trials']}) | {percent(r.get('pr_fp_eq'))} | {percent(r['pr_fn'])} "
             f"({r['n_missed']} / {r['n_fn_trials']}) | "
-            f"{'-' if energy is None else f'{energy / 1e3:.1f} kJ'} | "
-            f"{'-' if p_em is None else f'{p_em / 1e3:.2f} kW'} |")
+            f"{'–' if energy is None else f'{energy / 1e3:.1f} kJ'} | "
+            f"{'–' if p_em is None else f'{p_em / 1e3:.2f} kW'} |")
     return "\n".join(lines) + "\n"
