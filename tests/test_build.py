@@ -87,6 +87,7 @@ def test_running_fmus_use_their_bundled_code_not_the_installed_package(fmu_dir: 
     assert installed is None or installed is not bundled
 
 
+@pytest.mark.slow  # over 10 s (FMU builds or numba compiles in a new folder)
 def test_slave_module_namespace_survives_pythonfmu_instantiation(fmu_dir: Path) -> None:
     """pythonfmu 0.7.0 drops a borrowed reference to the entry module's __dict__ on
     instantiation; the entry script's guard must leave one reference more than plain

@@ -63,6 +63,7 @@ def assert_runs(result: subprocess.CompletedProcess, md) -> None:
     assert len(values) == n_outputs and all(math.isfinite(x) for x in values)
 
 
+@pytest.mark.slow  # over 10 s (FMU builds or numba compiles in a new folder)
 @pytest.mark.parametrize("inputs", ["start values", "zeros"])
 @pytest.mark.parametrize("role", roles())
 def test_a_plain_c_host_runs_the_fmu(host: Path, fmu_dir: Path, role: str, inputs: str) -> None:

@@ -21,6 +21,7 @@ FS, N = 10.0, 50  # the model's sample rate and window (5 s), the scenario's log
 COLUMNS = {"F_t": "tether_winch.force_kite", "a_z_tau": "aircraft.a_z_tau"}
 
 
+@pytest.mark.slow  # over 10 s (FMU builds or numba compiles in a new folder)
 def test_svm_monitor_fmu_scores_the_run_as_the_offline_model(tmp_path: Path,
                                                              fmu_dir: Path) -> None:
     # F_t and a_z_tau are both read at the step's end in the default order (path_error, one

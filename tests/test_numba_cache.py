@@ -33,6 +33,7 @@ def _probe(root: Path, base: Path) -> dict:
     return json.loads(out.stdout)
 
 
+@pytest.mark.slow  # over 10 s (FMU builds or numba compiles in a new folder)
 def test_an_edit_to_a_called_module_reaches_the_cached_kernel(tmp_path: Path) -> None:
     package = tmp_path / "src" / "kgcopy"
     shutil.copytree(PACKAGE_DIR, package, ignore=shutil.ignore_patterns("__pycache__"))

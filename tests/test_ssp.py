@@ -297,6 +297,7 @@ os._exit(0)
 """
 
 
+@pytest.mark.slow  # over 10 s (FMU builds or numba compiles in a new folder)
 def test_libcosim_loads_and_runs_the_exported_plant(tmp_path: Path, fmu_dir: Path) -> None:
     """Another FMI master (libcosim, the Open Simulation Platform's) runs the package and
     starts from the scenario's state.
