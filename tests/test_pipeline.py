@@ -260,8 +260,9 @@ def test_the_shipped_pipeline_at_both_scales() -> None:
 
 
 def test_the_paper_scale_is_the_paper_s_size_and_every_scale_says_what_it_is() -> None:
-    """3e4-run training and test studies (3 levels of 10 710 at p_f 1e-3), 2e4 false-alarm
-    cycles; reduced keeps its 500 runs a level; each scale has its line in --help."""
+    """3e4-run training and test studies (10 levels of 3300 at the paper profile's p_f of
+    2.5e-10), 2e4 false-alarm cycles; reduced keeps its 500 runs a level; each scale has its
+    line in --help."""
     from kiteguard.analysis.pipeline import scale_descriptions, sized_n_per_level
 
     assert sized_n_per_level(30000, 1e-3) == 10710 and sized_n_per_level(30000, 2e-7) == 4690
@@ -269,15 +270,31 @@ def test_the_paper_scale_is_the_paper_s_size_and_every_scale_says_what_it_is() -
     paper, reduced = load_pipeline("paper"), load_pipeline("paper", "reduced")
     for study in ("train_study", "test_study"):
         n = paper[study]["n_per_level"]
-        assert 2.5e4 <= n + 2 * 0.9 * n <= 3.1e4 and reduced[study]["n_per_level"] == 500
+        assert n == 3300 and 2.5e4 <= n + 9 * 0.9 * n <= 3.1e4
+        assert reduced[study]["n_per_level"] == 500
     assert paper["false_alarms"]["cycles"] >= 20000 > reduced["false_alarms"]["cycles"]
     descriptions = scale_descriptions()
     assert set(descriptions) == {"paper", "reduced", "smoke"} and all(descriptions.values())
-    assert "3e4" in descriptions["paper"] and "30 times fewer" in descriptions["reduced"]
+    assert "3e4" in descriptions["paper"] and "6 times fewer" in descriptions["reduced"]
     assert load_pipeline("paper", overrides=["train_study.n_per_level=1000"])[
         "train_study"]["n_per_level"] == 1000  # an explicit n wins over the sizing
     with pytest.raises(ScenarioError, match="sweep"):
         load_pipeline("paper", overrides=["sweep.runs=3000"])  # runs needs expected_p_f
+
+
+def test_the_paper_pipeline_flies_the_paper_profile_in_its_power_campaigns() -> None:
+    """The endurance campaign's overrides are the `paper` scenario's controller and wind
+    keys (all but the initial mode, which a campaign of many cycles starts in its own)."""
+    from kiteguard.orchestrator.scenario import load_scenario
+
+    paper = load_pipeline("paper")
+    assert paper["scenario"] == "paper"
+    components = load_scenario("paper").components
+    expected = {f"components.{role}.parameters.{k}": v for role in ("controller", "wind")
+                for k, v in components[role].parameters.items() if k != "initial_mode"}
+    given = dict(o.split("=", 1) for o in paper["power"]["overrides"])
+    assert given.keys() == expected.keys()
+    assert all(json.loads(given[k]) == v for k, v in expected.items())
 
 
 def test_the_segmentation_is_the_paper_text_s_or_ours() -> None:
