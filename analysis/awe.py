@@ -50,6 +50,10 @@ Definitions (``t_i`` the logged times, all quantities SI):
   started on the figure of eight, the pairs a threshold monitor judges at its own steps:
   such a monitor alarms in the run iff this peak breaks its rule, which is what step C's
   shortcut for threshold predictors reads off a run flown without one.
+- ``upset_score_peak`` (:class:`MonitorView`, runs with a monitor): the largest
+  ``upset_score`` after any step; with a monitor in shadow mode (it never raises its
+  flag), the predictor would have alarmed in the run iff it is positive, which is what
+  step C's shortcut for the SVM reads off the baseline flights.
 - ``crashed``: the run stopped with a ground-contact error (the aircraft's ``fmi2DoStep``
   returned ``fmi2Discard``, or the FMU says "below the ground"), or a logged altitude
   ``-position_O_z`` is at or below 0 m.
@@ -257,6 +261,7 @@ class PumpingCycleMetrics:
 
 
 WATCHED_FORCE_PEAK = "watched_force_peak_N"
+SCORE_PEAK = "upset_score_peak"
 _FLAG_PEAK = "monitor_flag_peak"
 
 
@@ -265,15 +270,18 @@ class MonitorView(StepPeaks):
 
     ``watched_force_peak_N`` is the largest F_t at the aircraft after a step that started
     in a figure-of-eight mode (the threshold monitor steps before the controller, so it
-    judges F_t of its step with the mode of the step before); ``alarm`` is whether a
-    monitor's flag was set after any step (the controller latches its avoidance on one
-    step's flag, which a logged row can miss).
+    judges F_t of its step with the mode of the step before); ``upset_score_peak`` the
+    largest ``upset_score`` of a monitor after any step (a shadow monitor would have
+    alarmed iff it is positive); ``alarm`` is whether a monitor's flag was set after any
+    step (the controller latches its avoidance on one step's flag, which a logged row can
+    miss).
     """
 
     def __init__(self) -> None:
         super().__init__({
             WATCHED_FORCE_PEAK: ("tether_winch.force_kite", "controller.flight_mode",
                                  FIGURE_OF_EIGHT_MODES),
+            SCORE_PEAK: ("monitor.upset_score", None, ()),
             _FLAG_PEAK: ("monitor.upset_flag", None, ())})
 
     def finish(self, result: Any) -> dict[str, Any]:

@@ -77,3 +77,23 @@ def test_extrapolating_threshold_warns_of_a_fast_rise_by_its_lead_time() -> None
     # F_t passes 1760 N after 1.52 s; the extrapolation fires as soon as it passes 1600 N
     # (1.2 s), since it is heading past 1760 N within 0.4 s
     assert 1.52 <= first[0.0] <= 1.53 and 1.2 <= first[0.4] <= 1.21
+
+
+def test_a_shadow_scores_as_the_monitor_but_never_raises_the_flag() -> None:
+    """Shadow mode: the same score at every step, the flag always clear (step C's shortcut
+    reads where the predictor would have alarmed off a flight it does not change)."""
+    live, shadow = Monitor(), Monitor()
+    shadow.shadow = True
+    for m in (live, shadow):
+        m.margin, m.force_set_traction = 0.1, 1600.0
+        m.flight_mode, m.tether_force_kite = TRACTION, 1500.0
+        m.initialize()
+    scores = []
+    for force in (1500.0, 1800.0, 1900.0, 1700.0):
+        for m in (live, shadow):
+            m.tether_force_kite = force
+            m.step(0.0, 0.01)
+        assert shadow.upset_score == live.upset_score
+        assert not shadow.upset_flag and live.upset_flag == (live.upset_score > 0.0)
+        scores.append(live.upset_score)
+    assert sum(s > 0.0 for s in scores) == 2  # 1800 and 1900 N break 1.1 x 1600 N

@@ -47,6 +47,11 @@ need, sampled at the model's sample rate f_s:
   the role says. Before the first full window the score is 0 and the flag
   False; between sample instants both hold their last values.
 
+``shadow`` true: the monitor scores as above but never raises its flag, so the flight is
+that of no predictor while ``upset_score`` says, at every step, whether the predictor would
+have alarmed (step C's shortcut: a predictor that changes nothing before its first alarm
+alarms in a flight iff its shadow's score turns positive in it).
+
 Both predictors' steps are numba kernels (cached on disk) on the role arrays;
 an SVM sample is two kernel calls (with numpy's rfft of the window between
 them for a selected spectral feature of a window longer than
@@ -97,6 +102,9 @@ class Monitor(Ports):
                   "lead_time dF_t/dt (0: the paper's rule on F_t)", minimum=0.0, maximum=100.0),
         Parameter("rate_bandwidth", 10.0, "rad/s", "low-pass of the F_t rate the "
                   "extrapolation uses", minimum=1e-3, maximum=1e6),
+        Parameter("shadow", False, "1", "score, but never raise upset_flag: the flight of no "
+                  "predictor, with upset_score > 0 where this one would have alarmed",
+                  "Boolean"),
     )
 
     def __init__(self) -> None:
@@ -112,6 +120,7 @@ class Monitor(Ports):
             self._svm = None
             self._rate = np.array([self.inputs[IN_FORCE], 0.0])  # last F_t, filtered rate
             _threshold(self.inputs, self.outputs, self._settings, self._rate, 0.0)
+            self._silence()
             return
         svm = load_model(self.model_path)
         self._signals = svm.used_signals()
@@ -137,7 +146,7 @@ class Monitor(Ports):
         self._plan = plan(svm.window_len, svm.sample_rate, svm.taus, svm.f_high,
                           sorted({b for names in wanted for b in names}, key=known.index))
         self._features = np.zeros(self._codes.shape)
-        self._svm = svm
+        self._svm, self._sample_rate = svm, svm.sample_rate
         # each sample is written at pos and pos + n, so the window is always the contiguous
         # view [start, start + n) of this double-length buffer (no copy per sample)
         self._buffer = np.zeros((len(self._signals), 2 * svm.window_len))
@@ -146,14 +155,23 @@ class Monitor(Ports):
         self.upset_flag = False
         self.upset_score = 0.0
         self._sample(svm)
+        self._silence()
 
     def step(self, t: float, h: float) -> None:
         if self._svm is None:
             _threshold(self.inputs, self.outputs, self._settings, self._rate, h)
-            return
-        self._predict(t, h, self._svm)
+        elif self._last is None or (t + h) * self._sample_rate >= self._last + 1 - _GRID_TOL:
+            self._predict(t, h, self._svm)  # else the step ends before the next sample
+        if self.shadow:  # _silence inline: this is the per-step path
+            self.outputs[OUT_FLAG] = 0.0
+
+    def _silence(self) -> None:
+        """In shadow mode, clear the flag the step may have raised (the score stays)."""
+        if self.shadow:
+            self.outputs[OUT_FLAG] = 0.0
 
     def _predict(self, t: float, h: float, svm: SvmModel) -> None:
+        """Take the sample the step ends on, if any; refuse a step that skips one."""
         rate = svm.sample_rate
         if self._last is None:  # the initial sample belongs to the start time t
             start = t * rate
