@@ -354,9 +354,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--first-seed", type=int, default=NOMINAL_FIRST_SEED,
                    help=f"first seed of the nominal cycles (default {NOMINAL_FIRST_SEED})")
     p.add_argument("--no-shortcut", dest="shortcut", action="store_false",
-                   help="fly threshold predictors over every nominal cycle too (default: only "
-                        "over the cycles whose baseline alarms by their rule, the same "
-                        "result; docs/studies.md)")
+                   help="fly every predictor over every nominal cycle (default: threshold "
+                        "predictors, and the first other one as the baseline's shadow, only "
+                        "over the cycles their baseline alarms in, the same result; "
+                        "docs/studies.md)")
     _execution_args(p)
     _fmu_dir_arg(p)
 

@@ -17,7 +17,7 @@ from kiteguard.analysis.avoidance.evaluate import (
     shortcut_split,
     study_predictor,
 )
-from kiteguard.analysis.awe import WATCHED_FORCE_PEAK
+from kiteguard.analysis.awe import SCORE_PEAK, WATCHED_FORCE_PEAK
 from kiteguard.analysis.cli import main
 from kiteguard.analysis.runs.execution import ExecutionOptions
 from kiteguard.analysis.runs.layout import StudyLayout
@@ -140,7 +140,9 @@ def test_the_shortcut_flies_the_seeds_the_rule_alarms_in_and_keeps_the_others() 
     baseline = {k: {"id": k, "status": "ok", "g": 1.0, "run": run} for k, run in runs.items()}
     baseline[3]["status"] = "crash"
     items = [(k, Sample(seed=k), {"seed": k}) for k in sorted(runs)]
-    flown, derived = shortcut_split(baseline, items, 0.1, 1600.0)
+    flown, derived = shortcut_split(baseline, items, lambda run: (
+        rule_alarms(run[WATCHED_FORCE_PEAK], 0.1, 1600.0) if WATCHED_FORCE_PEAK in run
+        else None))
     assert [k for k, _, _ in flown] == [2, 3, 4] and sorted(derived) == [1, 5]
     assert derived[1]["run"] == {**runs[1], "alarm": False, "first_alarm_time_s": None}
     assert derived[1]["shortcut"] and derived[1]["g"] == 1.0
@@ -149,33 +151,41 @@ def test_the_shortcut_flies_the_seeds_the_rule_alarms_in_and_keeps_the_others() 
 @pytest.mark.slow
 def test_the_shortcut_gives_the_full_re_flight_record_for_record(test_study: Path,
                                                                  tmp_path: Path) -> None:
-    """30 nominal cycles, thresholds F_set + 7 % and + 10 % (8 and 3 alarm): flown over every
-    cycle and by the shortcut, every cycle's outcome, alarm, energy and watched peak agree,
-    and so does the table; the shortcut flies only the alarmed cycles."""
+    """30 nominal cycles; thresholds F_set + 7 % and + 10 % and an extrapolating threshold,
+    which rides along in the baseline as its shadow. Flown over every cycle and by the
+    shortcut: the shadowed baseline is the plain one, every predictor's cycles agree in
+    outcome, alarm, energy and watched peak, and so does the table; the shortcut flies
+    only the alarmed cycles."""
     import shutil
 
-    specs, seeds = ["threshold:0.07", "threshold:0.1"], 30
+    specs, seeds = ["threshold:0.07", "threshold:0.1", "extrapolated:0.12:0.2"], 30
     full, short = tmp_path / "full", tmp_path / "shortcut"
     options = ExecutionOptions(workers=2, resume=True)
     rows = evaluate(test_study, full, specs, fp_seeds=seeds, options=options, shortcut=False)
-    shutil.copytree(full / "none", short / "none")  # the same baseline, not flown twice
+    shutil.copytree(full / "none" / "fn", short / "none" / "fn")  # not flown twice
     for spec in specs:
         slug = parse_predictor(spec, 1600.0).slug
         shutil.copytree(full / slug / "fn", short / slug / "fn")
     fast = evaluate(test_study, short, specs, fp_seeds=seeds, options=options)
 
+    def records(folder: Path) -> dict[int, dict]:
+        return {r["id"]: r for r in (json.loads(line) for line in
+                                     (folder / "records.jsonl").read_text().splitlines())}
+
     def cycles(folder: Path) -> dict[int, tuple]:
-        records = [json.loads(line) for line in (folder / "records.jsonl").read_text()
-                   .splitlines()]
-        return {r["id"]: (r["status"], r["g"], r["run"].get("alarm", False),
-                          r["run"][WATCHED_FORCE_PEAK],
-                          r["run"]["cycles"][0]["energy_J"]) for r in records}
+        return {k: (r["status"], r["g"], r["run"].get("alarm", False),
+                    r["run"][WATCHED_FORCE_PEAK], r["run"]["cycles"][0]["energy_J"])
+                for k, r in records(folder).items()}
 
     none = cycles(full / "none" / "fp")
+    shadowed = records(short / "none" / "fp")
+    assert cycles(short / "none" / "fp") == none  # the shadow changes nothing in the flight
     for spec, row, quick in zip(specs, rows[1:], fast[1:], strict=True):
         flown = cycles(full / parse_predictor(spec, 1600.0).slug / "fp")
         alarmed = {k for k, c in flown.items() if c[2]}
         assert 2 <= len(alarmed) < seeds  # the campaign tests both branches
+        if spec.startswith("extrapolated"):  # the shadow's score says where it alarms
+            assert alarmed == {k for k, r in shadowed.items() if r["run"][SCORE_PEAK] > 0}
         assert cycles(short / parse_predictor(spec, 1600.0).slug / "fp") == {
             k: flown[k] for k in alarmed}
         assert {k: flown[k] for k in flown if k not in alarmed} == {
@@ -186,7 +196,7 @@ def test_the_shortcut_gives_the_full_re_flight_record_for_record(test_study: Pat
     assert detection["shortcut"] is True and detection["peak_q99_first_level"] > 0
     assert not Path(detection["test_study"]).is_absolute()  # relative to the evaluation
     assert (short / detection["test_study"]).resolve() == test_study.resolve()
-    for row in detection["predictors"][1:]:  # the paper's reading, from the test study
+    for row in detection["predictors"][1:3]:  # the paper's reading, from the test study
         assert row["n_fp_test_ss_trials"] == 18 and 0 <= row["n_false_alarms_test_ss"] <= 18
 
 

@@ -27,8 +27,12 @@ used in training, as the paper insists):
   the largest F_t after a 0.01 s step that began on the figure of eight, the pairs the
   monitor judges), so :func:`rule_alarms` tells which nominal seeds a threshold:Q would
   alarm in; only those are flown with it (for their energy and their record), every
-  other seed's record is the baseline's without an alarm. Predictors whose alarm the
-  peak does not decide (extrapolated, svm) are flown over every seed.
+  other seed's record is the baseline's without an alarm. The first predictor whose
+  alarm the peak does not decide (svm, extrapolated) rides along in the baseline's
+  nominal flights as a *shadow*: its monitor scores but never raises the flag, so the
+  flight is the baseline's, and the record's ``upset_score_peak`` tells whether it
+  would have alarmed (:func:`score_alarms`); it too is flown only over those seeds. Any
+  further such predictor is flown over every seed.
 - **The paper's reading of Pr(FP)** beside ours: 764 + 20 803 = 21 567 suggests the
   paper counted false alarms in the non-rupture samples of its test subset simulation,
   not in Monte Carlo cycles. For threshold predictors the test study's own records give
@@ -47,14 +51,14 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..awe import TETHER_RUPTURE, WATCHED_FORCE_PEAK, controller_parameter
+from ..awe import SCORE_PEAK, TETHER_RUPTURE, WATCHED_FORCE_PEAK, controller_parameter
 from ..prediction.segmentation import study_upset
 from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.layout import StudyLayout, relative_path
@@ -87,6 +91,8 @@ class Predictor:
 
 
 MODEL_PATH = f"{MONITOR}parameters.model_path="
+SHADOW = f"{MONITOR}parameters.shadow=true"
+"""The override that flies a predictor's monitor as a shadow (scores, never alarms)."""
 
 
 def relative_model(override: str, folder: Path) -> str:
@@ -213,22 +219,28 @@ def rule_alarms(peak: float | None, margin: float, force_set_traction: float) ->
     return peak is not None and threshold_score(peak, margin, force_set_traction) > 0.0
 
 
-def shortcut_split(baseline: dict[int, dict[str, Any]],
-                   items: list[tuple[int, Sample, dict[str, Any]]], margin: float,
-                   force_set_traction: float
-                   ) -> tuple[list[tuple[int, Sample, dict[str, Any]]], dict[int, dict[str, Any]]]:
-    """The nominal ``items`` threshold:``margin`` must fly, and the records of the others.
+def score_alarms(peak: float | None) -> bool:
+    """Whether a shadow monitor whose largest ``upset_score`` over the run's steps is
+    ``peak`` would have alarmed: its flag is ``upset_score > 0`` at every step."""
+    return peak is not None and peak > 0.0
 
-    A seed is flown when its baseline alarms by :func:`rule_alarms`, did not end ok, or
-    predates the watched peak (a journal of an older kiteguard); the record of any other
+
+def shortcut_split(baseline: dict[int, dict[str, Any]],
+                   items: list[tuple[int, Sample, dict[str, Any]]],
+                   alarms: Callable[[dict[str, Any]], bool | None]
+                   ) -> tuple[list[tuple[int, Sample, dict[str, Any]]], dict[int, dict[str, Any]]]:
+    """The nominal ``items`` a predictor must fly, and the records of the others.
+
+    ``alarms(run)`` says from a baseline run summary whether the predictor would alarm in
+    it (None: the summary cannot say, e.g. a journal of an older kiteguard). A seed is
+    flown when it would alarm, did not end ok, or cannot tell; the record of any other
     seed is its baseline record with the monitor's silence: the same flight, no alarm.
     """
     flown, derived = [], {}
     for item in items:
         record = baseline[item[0]]
         run = record.get("run") or {}
-        if (record["status"] != OK or WATCHED_FORCE_PEAK not in run
-                or rule_alarms(run[WATCHED_FORCE_PEAK], margin, force_set_traction)):
+        if record["status"] != OK or alarms(run) is not False:
             flown.append(item)
         else:
             derived[item[0]] = {**record, "shortcut": True,
@@ -253,8 +265,9 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     """Fly ``predictors`` (specs of :func:`parse_predictor`) against the test ``study``.
 
     The flights go as ``options`` say (:class:`ExecutionOptions`); ``shortcut`` flies a
-    threshold predictor only over the nominal seeds its baseline alarms in (module
-    docstring), False flies every predictor over every seed. Writes
+    threshold predictor, and the first other one as the baseline's shadow, only over the
+    nominal seeds its baseline alarms in (module docstring), False flies every predictor
+    over every seed. Writes
     ``out/detection.json`` (one row per predictor, "none" first) and ``out/detection.md``;
     returns the rows.
     """
@@ -276,11 +289,17 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     fn_items = [(key, Sample(u=u), {"test_id": key}) for key, u in ruptures]
     fp_items = [(first_seed + i, Sample(seed=first_seed + i), {"seed": first_seed + i})
                 for i in range(fp_seeds)]
-    flown: dict[str, dict[str, dict[int, dict[str, Any]]]] = {}
-    for p in parsed:
-        model = AWEModel(scenario, overrides + p.overrides, fmu_dir, upset=upset,
+    shadow = next((p for p in parsed[1:] if p.margin is None), None) if shortcut else None
+
+    def model_of(extra: tuple[str, ...]) -> AWEModel:
+        model = AWEModel(scenario, overrides + extra, fmu_dir, upset=upset,
                          threshold=threshold, execution=options.execution)
         model.check()
+        return model
+
+    flown: dict[str, dict[str, dict[int, dict[str, Any]]]] = {}
+    for p in parsed:
+        model = fp_model = model_of(p.overrides)
         base = {"test_study": str(study.resolve()), "scenario": scenario,
                 "overrides": list(overrides), "predictor": p.name,
                 "predictor_overrides": list(p.overrides), "upset": upset.to_json(),
@@ -288,13 +307,25 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
         fp_settings = {**base, "part": "false alarms", "first_seed": first_seed,
                        "seeds": fp_seeds}
         items, derived = fp_items, {}
-        if shortcut and p.margin is not None:
-            items, derived = shortcut_split(flown["none"]["fp"], fp_items, p.margin, f_trac)
+        if p.name == "none" and shadow is not None:
+            fp_settings["shadow"] = {"predictor": shadow.name,
+                                     "overrides": [*shadow.overrides, SHADOW]}
+            fp_model = model_of((*shadow.overrides, SHADOW))
+        elif shortcut and p.margin is not None:
+            items, derived = shortcut_split(
+                flown["none"]["fp"], fp_items,
+                lambda run, q=p.margin: (rule_alarms(run[WATCHED_FORCE_PEAK], q, f_trac)
+                                         if WATCHED_FORCE_PEAK in run else None))
             fp_settings["shortcut"] = "the seeds whose baseline alarms by the rule"
+        elif p is shadow:
+            items, derived = shortcut_split(
+                flown["none"]["fp"], fp_items,
+                lambda run: score_alarms(run[SCORE_PEAK]) if SCORE_PEAK in run else None)
+            fp_settings["shortcut"] = "the seeds whose baseline's shadow of it alarms"
         flown[p.name] = {
             "fn": _fly(layout.journal(p.slug, "fn").root, {**base, "part": "misses"}, model,
                        fn_items, options, f"{p.name}: ruptures" if progress else None),
-            "fp": {**derived, **_fly(layout.journal(p.slug, "fp").root, fp_settings, model,
+            "fp": {**derived, **_fly(layout.journal(p.slug, "fp").root, fp_settings, fp_model,
                                      items, options,
                                      f"{p.name}: nominal" if progress else None)},
         }
