@@ -328,9 +328,9 @@ def study_omega_0r(result: Mapping[str, Any]) -> float:
     """The omega_0r of a study's ``summary.json`` or ``campaign.json``: its field.
 
     The one fallback, for studies written before kiteguard recorded the field (the
-    committed ``studies/omega_0r`` and ``studies/paper``): the last :data:`OMEGA_KEY` among
-    the recorded overrides (a summary's ``problem.overrides``, a campaign's
-    ``overrides``), else the controller's default, which is what such a study flew.
+    committed ``studies/omega_0r`` and ``studies/paper_project_reduced``): the last
+    :data:`OMEGA_KEY` among the recorded overrides (a summary's ``problem.overrides``, a
+    campaign's ``overrides``), else the controller's default, which is what such a study flew.
     """
     from kiteguard.orchestrator.scenario import parse_override
 

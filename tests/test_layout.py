@@ -43,7 +43,7 @@ def test_the_names_are_those_of_the_committed_studies(tmp_path: Path) -> None:
         "train_ss/summary.json", "test_ss/records.jsonl", "model/train.json",
         "evaluate/detection.json", "mechanism/mechanism.json", "ranking/ranking.json",
         "ranking_measured/ranking.json", "case/case.json"]
-    paper = StudyLayout(STUDIES / "paper")
+    paper = StudyLayout(STUDIES / "paper_project_reduced")
     assert [s.root.name for s in paper.omega_studies("sweep")] == [
         "w0.025", "w0.05", "w0.075", "w0.1"]
     assert all(s.summary.is_file() for s in paper.omega_studies("sweep"))
@@ -104,7 +104,7 @@ def test_committed_studies_without_the_field_give_their_omega(study: str) -> Non
 
 
 def test_the_committed_pipeline_study_gives_its_omega_per_folder() -> None:
-    paper = StudyLayout(STUDIES / "paper")
+    paper = StudyLayout(STUDIES / "paper_project_reduced")
     for w in OMEGAS:
         assert study_omega_0r(json.loads(paper.sweep(w).summary.read_text())) == w
         assert study_omega_0r(json.loads(paper.power(w).campaign.read_text())) == w
@@ -122,5 +122,5 @@ def test_tradeoff_and_report_of_the_committed_studies_are_remade_byte_for_byte(
     def undated(text: str) -> str:
         return re.sub(r"report written [^<]*<", "report written <", text)
 
-    assert undated(render(STUDIES / "paper")) == undated(
-        (STUDIES / "paper" / "report.html").read_text())
+    assert undated(render(STUDIES / "paper_project_reduced")) == undated(
+        (STUDIES / "paper_project_reduced" / "report.html").read_text())

@@ -182,9 +182,10 @@ def test_the_mechanism_and_the_case_flights_are_drawn(flown: tuple[Path, dict]) 
 
 
 def test_the_committed_paper_study_shows_its_mechanism(tmp_path: Path) -> None:
-    """studies/paper holds the mechanism and the case flights: every section is there, the
-    numbers are those of mechanism.json; without them the page says how to make them."""
-    study = Path(shutil.copytree(STUDIES / "paper", tmp_path / "paper"))
+    """studies/paper_project_reduced holds the mechanism and the case flights: every section
+    is there, the numbers are those of mechanism.json; without them the page says how to
+    make them."""
+    study = Path(shutil.copytree(STUDIES / "paper_project_reduced", tmp_path / "paper"))
     page = write_report(study).read_text()
     text = _text(page)
     assert NOT_RUN not in text
@@ -206,8 +207,8 @@ def test_the_committed_paper_study_shows_its_mechanism(tmp_path: Path) -> None:
 
 
 def test_nominal_windows_per_3e4_cycles_beside_the_paper_s() -> None:
-    """studies/paper's 33 115 windows of 1400 cycles, 6 s apart: the paper's 7.1e5 per 3e4,
-    30 times fewer than the overlapping reading of its text."""
+    """studies/paper_project_reduced's 33 115 windows of 1400 cycles, 6 s apart: the
+    paper's 7.1e5 per 3e4, 30 times fewer than the overlapping reading of its text."""
     from kiteguard.analysis.reports.study_report import segments_row
 
     name, ours, theirs, why = segments_row(33115, 1400, {"segmentation": "disjoint",
