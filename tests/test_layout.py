@@ -122,5 +122,6 @@ def test_tradeoff_and_report_of_the_committed_studies_are_remade_byte_for_byte(
     def undated(text: str) -> str:
         return re.sub(r"report written [^<]*<", "report written <", text)
 
-    assert undated(render(STUDIES / "paper_project_reduced")) == undated(
-        (STUDIES / "paper_project_reduced" / "report.html").read_text())
+    for study in ("paper_project_reduced", "paper"):
+        assert undated(render(STUDIES / study)) == undated(
+            (STUDIES / study / "report.html").read_text())

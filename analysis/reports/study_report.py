@@ -152,6 +152,18 @@ def _times(x: float) -> str:
     return f"{x:.0f}" if x >= 100 else f"{x:.3g}"
 
 
+def _how_often(ratio: float) -> str:
+    """How often ours ruptures against the paper, from the p_f ratio ours / paper's."""
+    return "that much more often" if ratio > 1 else f"{_times(1 / ratio)} times less often"
+
+
+def _fewer(ours: int, theirs: int) -> str:
+    """``theirs / ours`` times fewer, or the share when ours is within a factor 2."""
+    ratio = theirs / max(ours, 1)
+    return (f"{ratio:.0f} times fewer" if ratio >= 2 else
+            f"{ours / theirs:.2g} times as many")
+
+
 def _differs(lo: float, hi: float, printed: float) -> bool:
     """Whether our interval misses every value the paper's printed percentage stands for."""
     return hi < printed - PRINTED or lo > printed + PRINTED
@@ -251,8 +263,8 @@ def _sweep_beside(points: Sequence[dict[str, Any]], ref: dict[str, Any] | None,
         rows.append((f"p_f at the reference omega_0r {omega_ref:g} rad/s",
                      f"{ref['p_f']:.3g} (c.o.v. {_g(ref['cov'], 2)})", f"{paper_pf:.2g}",
                      f"Ours is {_times(ref['p_f'] / paper_pf)} times the paper's: this plant and "
-                     "controller rupture that much more often at the same rating, a different "
-                     "system rather than a sampling difference (c.o.v. "
+                     f"controller rupture {_how_often(ref['p_f'] / paper_pf)} at the same "
+                     "rating, a different system rather than a sampling difference (c.o.v. "
                      f"{_g(ref['cov'], 2)})." if ref["p_f"] > 0 else
                      f"No rupture in {ref['runs']} runs reaches the threshold."))
     for p in points:
@@ -399,8 +411,8 @@ def studies_section(d: Path) -> str:
                        f"{paper.TRAINING_RUPTURES} ({paper.TRAINING_CYCLES} runs)",
                        f"Our study ran {train['n_evaluations']} cycles against the paper's "
                        f"{paper.TRAINING_CYCLES}, so step B learns from "
-                       f"{paper.TRAINING_RUPTURES / max(train['n_failure_samples'], 1):.0f} "
-                       "times fewer rupture samples."))
+                       + _fewer(train["n_failure_samples"], paper.TRAINING_RUPTURES)
+                       + " rupture samples."))
     if test is not None and test["n_failure_evaluations"]:
         n = test["n_failure_evaluations"]
         beside.append(("test rupture runs to replay", str(n), str(paper.N_FN_TRIALS),
