@@ -146,7 +146,7 @@ class Monitor(Ports):
         self._plan = plan(svm.window_len, svm.sample_rate, svm.taus, svm.f_high,
                           sorted({b for names in wanted for b in names}, key=known.index))
         self._features = np.zeros(self._codes.shape)
-        self._svm, self._sample_rate = svm, svm.sample_rate
+        self._svm = svm
         # each sample is written at pos and pos + n, so the window is always the contiguous
         # view [start, start + n) of this double-length buffer (no copy per sample)
         self._buffer = np.zeros((len(self._signals), 2 * svm.window_len))
@@ -160,10 +160,9 @@ class Monitor(Ports):
     def step(self, t: float, h: float) -> None:
         if self._svm is None:
             _threshold(self.inputs, self.outputs, self._settings, self._rate, h)
-        elif self._last is None or (t + h) * self._sample_rate >= self._last + 1 - _GRID_TOL:
+        elif self._last is None or (t + h) * self._svm.sample_rate >= self._last + 1 - _GRID_TOL:
             self._predict(t, h, self._svm)  # else the step ends before the next sample
-        if self.shadow:  # _silence inline: this is the per-step path
-            self.outputs[OUT_FLAG] = 0.0
+        self._silence()
 
     def _silence(self) -> None:
         """In shadow mode, clear the flag the step may have raised (the score stays)."""
