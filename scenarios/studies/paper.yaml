@@ -66,7 +66,7 @@ scales:
   smoke:
     description: >-
       the whole chain on small numbers: studies of 100-200 runs a level to the same 2 kN
-      (about 900-1800 runs each at this p_f), 100 false-alarm cycles; c.o.v. of 1 or more
+      (about 1000-2000 runs each at this p_f), 100 false-alarm cycles; c.o.v. of 1 or more
       on p_f
     sweep: {n_per_level: 100}
     power: {seeds: 2, stop_time: 600.0}
