@@ -18,8 +18,10 @@ from kiteguard.analysis.reports.mechanism import (
     ALPHA,
     COUNT,
     FORCE,
+    LEAD_CLASSES,
     MODE,
     REEL,
+    lead_class,
     limit_states,
     limit_switches,
     run_mechanism,
@@ -108,14 +110,27 @@ def test_lead_times_come_from_the_evaluation_journals(tmp_path: Path) -> None:
     (evaluation / "detection.json").write_text(json.dumps({
         "test_study": str(study.resolve()),
         "predictors": [{"predictor": "none"}, {"predictor": "threshold+8%"},
-                       {"predictor": "threshold+16%"}]}))
+                       {"predictor": "threshold+12%"}, {"predictor": "threshold+16%"}]}))
     (evaluation / "threshold_8_" / "fn" / "records.jsonl").write_text(json.dumps(
-        {"id": 7, "status": "ok", "g": 1800.0, "run": {"first_alarm_time_s": 6.5}}) + "\n")
-    lead = run_mechanism(study)["lead_times"]  # found beside the study
-    (p,) = lead["predictors"]
-    assert p["predictor"] == "threshold+8%" and p["ruptures"][0]["lead_time_s"] == \
-        pytest.approx(1.2) and p["n_in_time"] == 1
+        {"id": 7, "status": "ok", "g": 1800.0,
+         "run": {"alarm": True, "first_alarm_time_s": 6.5}}) + "\n")
+    # flagged after a step between two logged rows: an alarm whose time is not known
+    (evaluation / "threshold_12_" / "fn").mkdir(parents=True)
+    (evaluation / "threshold_12_" / "fn" / "records.jsonl").write_text(json.dumps(
+        {"id": 7, "status": "ok", "g": 2150.0,
+         "run": {"alarm": True, "first_alarm_time_s": None}}) + "\n")
+    result = run_mechanism(study)  # the evaluation found beside the study
+    lead = result["lead_times"]
+    early, unlogged = lead["predictors"]
+    assert early["predictor"] == "threshold+8%" and early["ruptures"][0]["lead_time_s"] == \
+        pytest.approx(1.2) and early["n_in_time"] == 1 and early["n_no_alarm"] == 0
+    assert early["misses_by_lead"][">= 0.5"] == {"ruptures": 1, "missed": 0}
+    assert unlogged["n_no_alarm"] == 0 and unlogged["n_alarm_between_rows"] == 1
+    assert unlogged["misses_by_lead"]["alarm between rows"] == {"ruptures": 1, "missed": 1}
+    assert sum(c["ruptures"] for c in unlogged["misses_by_lead"].values()) == 1
     assert lead["missing"] == ["threshold+16%"] and "not in the folder" in lead["reason"]
+    md = (study / "mechanism.md").read_text()
+    assert "| threshold+12% | 0 / 0 | 1 / 1 | 0 / 0 |" in md
 
 
 @pytest.fixture(scope="module")
@@ -179,3 +194,12 @@ def test_fly_also_flies_the_runs_kept_without_a_mechanism_signal(tiny_study: Pat
     assert all(r["data"].startswith("mechanism_runs/csv/") for r in flown)
     assert [{k: v for k, v in r.items() if k != "data"} for r in flown] == \
         [{k: v for k, v in r.items() if k != "data"} for r in full]
+
+
+@pytest.mark.parametrize(("lead", "alarm", "name"), [
+    (None, False, "no alarm"), (None, True, "alarm between rows"), (0.0, True, "< 0.1"),
+    (0.19999999999, True, "0.2-0.3"),  # 90.4 - 90.2 in floating point: a lead of two rows
+    (0.3, True, "0.3-0.4"), (0.4999999999, True, ">= 0.5"), (3.0, True, ">= 0.5")])
+def test_a_lead_time_falls_in_the_class_of_its_logged_rows(lead: float | None, alarm: bool,
+                                                            name: str) -> None:
+    assert lead_class(lead, alarm) == name and name in LEAD_CLASSES

@@ -294,10 +294,42 @@ def find_evaluation(study: Path) -> Path | None:
     return None
 
 
-def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None) -> dict[str, Any]:
-    """Per predictor of the evaluation, per rupture: its first alarm and lead time
-    (upset minus alarm); ``available`` False with the reason when the inputs are missing."""
-    from ..avoidance.evaluate import Predictor
+LEAD_BINS = (0.1, 0.2, 0.3, 0.4, 0.5)
+"""Lower edges (s) of the lead-time classes of :func:`lead_times`' misses by lead: below
+the first, each edge up to the next, the last and above (leads are multiples of the
+logging interval, so the classes hold whole rows)."""
+
+
+def lead_class(lead: float | None, alarm: bool) -> str:
+    """The class of a rupture's lead time: "no alarm", "alarm between rows" (the flag was
+    set after a step but at no logged row, so its time is not known), or a range in s."""
+    if lead is None:
+        return "alarm between rows" if alarm else "no alarm"
+    below = [e for e in LEAD_BINS if lead >= e - 1e-6]
+    if not below:
+        return f"< {LEAD_BINS[0]:g}"
+    if below[-1] == LEAD_BINS[-1]:
+        return f">= {LEAD_BINS[-1]:g}"
+    return f"{below[-1]:g}-{LEAD_BINS[len(below)]:g}"
+
+
+LEAD_CLASSES = ("no alarm", "alarm between rows", *(lead_class(x, True) for x in (0.0, *LEAD_BINS)))
+"""The classes of :func:`lead_class`, in order."""
+
+
+def misses_by_lead(predictor: Mapping[str, Any], classes: Sequence[str]) -> list[str]:
+    """"missed / ruptures" per lead-time class of one predictor of :func:`lead_times`."""
+    by = predictor["misses_by_lead"]
+    return [f"{by[c]['missed']} / {by[c]['ruptures']}" for c in classes]
+
+
+def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None,
+               threshold: float) -> dict[str, Any]:
+    """Per predictor of the evaluation, per rupture: its first alarm, lead time (upset minus
+    alarm) and whether the flight with it still ruptured (or crashed) at ``threshold``; and
+    the misses per lead-time class (:func:`lead_class`), which show how much warning the
+    avoidance needs. ``available`` False with the reason when the inputs are missing."""
+    from ..avoidance.evaluate import Predictor, _missed
 
     if evaluation is None:
         return {"available": False, "reason": "no evaluation of this study (kiteguard "
@@ -305,7 +337,7 @@ def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None) -> dict[
     table = json.loads(StudyLayout(evaluation).detection.read_text())
     upsets = {r["id"]: r["t_upset_s"] for r in rows if r.get("t_upset_s") is not None}
     out: dict[str, Any] = {"available": True, "evaluation": str(evaluation),
-                           "predictors": []}
+                           "lead_classes": list(LEAD_CLASSES), "predictors": []}
     absent = []
     for p in table["predictors"]:
         if p["predictor"] == "none":
@@ -317,17 +349,27 @@ def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None) -> dict[
         flights = {int(r["id"]): r for r in map(json.loads, journal.read_text().splitlines())}
         per = []
         for key, t_u in sorted(upsets.items()):
-            run = (flights.get(key) or {}).get("run") or {}
+            flight = flights.get(key)
+            run = (flight or {}).get("run") or {}
             alarm = run.get("first_alarm_time_s")
             per.append({"id": key, "first_alarm_s": alarm,
-                        "lead_time_s": None if alarm is None else t_u - alarm})
+                        "lead_time_s": None if alarm is None else t_u - alarm,
+                        "alarm": bool(run.get("alarm", alarm is not None)),
+                        "missed": None if flight is None else _missed(flight, threshold)})
         leads = [e["lead_time_s"] for e in per if e["lead_time_s"] is not None]
+        by_class = {c: {"ruptures": 0, "missed": 0} for c in LEAD_CLASSES}
+        for e in per:
+            c = by_class[lead_class(e["lead_time_s"], e["alarm"])]
+            c["ruptures"] += 1
+            c["missed"] += bool(e["missed"])
         out["predictors"].append({
             "predictor": p["predictor"], "ruptures": per, "n": len(per),
             "n_missed": p.get("n_missed"),
-            "n_no_alarm": sum(e["first_alarm_s"] is None for e in per),
+            "n_no_alarm": sum(not e["alarm"] for e in per),
+            "n_alarm_between_rows": sum(e["alarm"] and e["lead_time_s"] is None for e in per),
             "n_in_time": sum(v >= REACTION_SHIFT for v in leads),
-            "median_lead_time_s": _median(leads)})
+            "median_lead_time_s": _median(leads),
+            "misses_by_lead": by_class})
     if absent:
         out["missing"] = absent
         out["reason"] = (f"the evaluation's journals of {', '.join(absent)} "
@@ -422,7 +464,7 @@ def run_mechanism(study: str | Path, out: str | Path | None = None,
                 and r.get("alpha_at_upset_deg") is not None]
     at_upset = {"airspeed_m_s": [r["airspeed_at_upset_m_s"] for r in measured],
                 "alpha_deg": [r["alpha_at_upset_deg"] for r in measured]}
-    times = lead_times(rows, evaluation)
+    times = lead_times(rows, evaluation, threshold)
     if times["available"]:
         times["evaluation"] = relative_path(evaluation, target)
     result = {
@@ -491,6 +533,12 @@ def markdown(result: dict[str, Any]) -> str:
                   "|---|---|---|---|---|"]
         lines += [f"| {p['predictor']} | {p['n']} | {p['n_no_alarm']} | {p['n_in_time']} | "
                   f"{_f(p['median_lead_time_s'])} |" for p in lt["predictors"]]
+        lines += ["", "Misses by lead time (missed / ruptures; lead in s; \"alarm between "
+                  "rows\": the flag was set between logged rows, its time not known):", "",
+                  "| predictor | " + " | ".join(lt["lead_classes"]) + " |",
+                  "|---" * (len(lt["lead_classes"]) + 1) + "|"]
+        lines += ["| " + " | ".join([p["predictor"], *misses_by_lead(p, lt["lead_classes"])])
+                  + " |" for p in lt["predictors"]]
         if lt.get("reason"):
             lines.append(f"\n{lt['reason']}.")
     sep = result["airspeed_alpha"]["separation"]

@@ -41,6 +41,7 @@ from .mechanism import (
     REEL,
     limit_states,
     measure,
+    misses_by_lead,
 )
 from .study_report import _beside, _g, _img, _json, _missing, _table
 
@@ -89,6 +90,13 @@ def _lead_table(lead: dict[str, Any]) -> str:
     out = ("<h3>Lead times: upset minus the predictor's first alarm</h3>"
            + _table(("predictor", "ruptures", "no alarm", "warned ≥ 0.2 s ahead",
                      "median lead (s)", "shortest lead (s)"), rows))
+    classes = lead.get("lead_classes")
+    if classes:  # mechanism files written before the misses by lead time lack them
+        out += ("<h3>Misses by lead time: missed / ruptures, by the upset minus the first "
+                "alarm at the logged rows (s); \"alarm between rows\": set after a step but "
+                "at no logged row</h3>"
+                + _table(("predictor", *classes), [(p["predictor"], *misses_by_lead(p, classes))
+                                                   for p in lead["predictors"]]))
     return out + (_how(lead["reason"] + ".") if lead.get("reason") else "")
 
 
