@@ -236,6 +236,23 @@ def test_both_false_alarm_readings_and_both_peak_quantiles_stand_side_by_side() 
     assert "10.00 % (10/100)" in page and "30.00 % (60/200)" in page
     assert "F_set + 12.5 % (first SS level); F_set + 11.0 % (endurance campaign)" in page
     assert "the paper&#x27;s reading" in page and "3 times our Monte Carlo rate" in page
+    assert "separate Monte Carlo simulation run" in page
+    assert "our nominal cycle peaks spread wider" in page  # F_set + 12.5 % against + 7 %
+
+
+@pytest.mark.parametrize(("q99", "reading"), [
+    (0.125, "spread wider"), (0.05, "spread narrower"),
+    (0.071, "the 0.99 quantiles of the nominal cycle peaks agree")])
+def test_a_false_alarm_rate_apart_from_the_paper_s_is_read_from_the_peak_quantiles(
+        q99: float, reading: str) -> None:
+    from kiteguard.analysis.avoidance.ranking import check_rows
+    from kiteguard.analysis.reports.study_report import _fp_sentence
+
+    row = check_rows([{"predictor": "threshold+10%", "pr_fp": 0.0007, "n_fp_trials": 20000,
+                       "n_false_alarms": 14, "pr_fn": 0.01, "n_fn_trials": 1000}])[0]
+    row["pr_fp_ci"] = [0.0004, 0.00118]  # the paper's 0.13 % lies above it
+    ref = {"pr_fp": 0.0013}
+    assert reading in _fp_sentence(row, ref, q99)
 
 
 def test_the_loss_inputs_are_our_sample_averages_beside_the_campaign_s_and_the_paper_s() -> None:

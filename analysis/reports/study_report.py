@@ -528,11 +528,33 @@ def _fp_sentence(r: dict[str, Any], ref: dict[str, Any], q99: float | None) -> s
              else "above the 0.005 % under")
     if r["kind"] == "threshold" and q99 is not None:
         where = "below" if r["margin"] < q99 else "above"
-        return (f"Ours is {times} the paper's: our nominal cycle peaks spread wider, their 0.99 "
-                f"quantile is F_set + {100 * q99:.1f} % against the paper's F_set + "
-                f"{100 * paper.PEAK_Q99_MARGIN:g} % (this threshold lies {where} it).")
+        quantiles = (f"F_set + {100 * q99:.1f} % against the paper's F_set + "
+                     f"{100 * paper.PEAK_Q99_MARGIN:g} %")
+        if abs(q99 - paper.PEAK_Q99_MARGIN) < Q99_SAME:
+            return (f"Ours is {times} the paper's, outside our 95 % interval"
+                    f"{percent_interval(ci)} %, though the 0.99 quantiles of the nominal cycle "
+                    f"peaks agree ({quantiles}): the difference lies in the tail above them.")
+        spread = "wider" if q99 > paper.PEAK_Q99_MARGIN else "narrower"
+        return (f"Ours is {times} the paper's: our nominal cycle peaks spread {spread}, their "
+                f"0.99 quantile is {quantiles} (this threshold lies {where} it).")
     return (f"Ours ({k} of {n}) is {times} the paper's, outside our 95 % interval"
             f"{percent_interval(ci)} %.")
+
+
+Q99_SAME = 0.005
+"""0.99 quantiles of the cycle peak ratio closer than this (half a percentage point of
+F_set) read as the paper's."""
+
+
+def _test_ss_fp_sentence(r: dict[str, Any]) -> str:
+    """The reading of Pr(FP) counted in the test study's non-rupture runs."""
+    counted_in = (f"Counted in the {r['n_fp_test_ss_trials']} runs of the test study that did "
+                  "not rupture, the reading 764 + 20 803 = 21 567 suggests")
+    rate = (f": subset-simulation samples lean towards the rupture region, so this reads "
+            f"{_times(r['pr_fp_test_ss'] / r['pr_fp'])} times our Monte Carlo rate"
+            if r["pr_fp"] else "")
+    return (f"{counted_in}{rate}. The paper's text counts false alarms \"in a separate Monte "
+            "Carlo simulation run\" (Sec. Economic loss), our first column.")
 
 
 def _fn_sentence(r: dict[str, Any], ref: dict[str, Any], rows: Sequence[dict[str, Any]],
@@ -645,14 +667,7 @@ def detection_section(loaded: Detection | None, q99_endurance: float | None,
         if r.get("n_fp_test_ss_trials"):
             beside.append((f"{r['predictor']}: Pr(FP), the paper's reading",
                            counted(r, "fp_test_ss"), percent(ref["pr_fp"]),
-                           f"Counted in the {r['n_fp_test_ss_trials']} runs of the test study "
-                           "that did not rupture, as 764 + 20 803 = 21 567 suggests the paper "
-                           "did: subset-simulation samples lean towards the rupture region, so "
-                           f"this reads {_times(r['pr_fp_test_ss'] / r['pr_fp'])} times our "
-                           "Monte Carlo rate." if r["pr_fp"] else
-                           f"Counted in the {r['n_fp_test_ss_trials']} runs of the test study "
-                           "that did not rupture, as 764 + 20 803 = 21 567 suggests the paper "
-                           "did."))
+                           _test_ss_fp_sentence(r)))
         if r["pr_fn_ci"] is not None:
             beside.append((f"{r['predictor']}: Pr(not prevented | rupture)", percent(r["pr_fn"]),
                            percent(ref["pr_fn"]), _fn_sentence(r, ref, rows, features)))
