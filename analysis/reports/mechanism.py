@@ -36,6 +36,7 @@ study's run) and keeps their data under ``OUT/mechanism_runs``.
 
 from __future__ import annotations
 
+import bisect
 import gzip
 import json
 import math
@@ -305,12 +306,12 @@ def lead_class(lead: float | None, alarm: bool) -> str:
     set after a step but at no logged row, so its time is not known), or a range in s."""
     if lead is None:
         return "alarm between rows" if alarm else "no alarm"
-    below = [e for e in LEAD_BINS if lead >= e - 1e-6]
-    if not below:
+    i = bisect.bisect_right(LEAD_BINS, lead + 1e-6)  # the edges at or below it, within 1 us
+    if i == 0:
         return f"< {LEAD_BINS[0]:g}"
-    if below[-1] == LEAD_BINS[-1]:
+    if i == len(LEAD_BINS):
         return f">= {LEAD_BINS[-1]:g}"
-    return f"{below[-1]:g}-{LEAD_BINS[len(below)]:g}"
+    return f"{LEAD_BINS[i - 1]:g}-{LEAD_BINS[i]:g}"
 
 
 LEAD_CLASSES = ("no alarm", "alarm between rows", *(lead_class(x, True) for x in (0.0, *LEAD_BINS)))
