@@ -518,6 +518,11 @@ def model_section(d: Path, upset_runs: int | None, trained: bool = True,
 
 # ---- step C --------------------------------------------------------------------------------
 
+Q99_SAME = 0.005
+"""0.99 quantiles of the cycle peak ratio closer than this (half a percentage point of
+F_set) read as the paper's."""
+
+
 def _fp_sentence(r: dict[str, Any], ref: dict[str, Any], q99: float | None) -> str:
     """Why our Pr(FP) differs from the paper's, from the counts and the nominal peaks."""
     k, n, ci = r["n_false_alarms"], r["n_fp_trials"], r["pr_fp_ci"]
@@ -539,11 +544,6 @@ def _fp_sentence(r: dict[str, Any], ref: dict[str, Any], q99: float | None) -> s
                 f"0.99 quantile is {quantiles} (this threshold lies {where} it).")
     return (f"Ours ({k} of {n}) is {times} the paper's, outside our 95 % interval"
             f"{percent_interval(ci)} %.")
-
-
-Q99_SAME = 0.005
-"""0.99 quantiles of the cycle peak ratio closer than this (half a percentage point of
-F_set) read as the paper's."""
 
 
 def _test_ss_fp_sentence(r: dict[str, Any]) -> str:
