@@ -15,25 +15,25 @@ import math
 from pathlib import Path
 
 from kiteguard.analysis.avoidance.paper_reference import row as paper_row
-from kiteguard.analysis.avoidance.ranking import confidence_interval
+from kiteguard.analysis.avoidance.ranking import check_rows, confidence_interval
 
 HERE = Path(__file__).resolve().parent
 PARTS = (HERE.parent / "evaluate" / "detection.json", HERE / "evaluate" / "detection.json")
 
 
 def main() -> str:
-    tables = [{r["predictor"]: r for r in json.loads(p.read_text())["predictors"]}
+    tables = [{r["predictor"]: r for r in check_rows(json.loads(p.read_text())["predictors"])}
               for p in PARTS]
     lines = ["| predictor | false alarms / cycles, study | fp_ext | together | Pr(FP) (95 %) "
              "| c.o.v. | paper |", "|---|---|---|---|---|---|---|"]
     for name, first in tables[0].items():
-        if not name.startswith("threshold") or name not in tables[1]:
+        if first["kind"] != "threshold" or name not in tables[1]:
             continue
         parts = [(r["n_false_alarms"], r["n_fp_trials"]) for r in (first, tables[1][name])]
         k, n = sum(p[0] for p in parts), sum(p[1] for p in parts)
         low, high = confidence_interval(k, n)
         cov = f"{math.sqrt((1 - k / n) / k):.2f}" if k else "-"
-        paper = paper_row(f"F_t,set+{name.removeprefix('threshold+')}")["pr_fp"]
+        paper = paper_row(first["paper"])["pr_fp"]
         lines.append(f"| {name} | {parts[0][0]} / {parts[0][1]} | {parts[1][0]} / {parts[1][1]} "
                      f"| {k} / {n} | {100 * k / n:.4f} % ({100 * low:.4f}-{100 * high:.4f}) "
                      f"| {cov} | {100 * paper:g} % |")
