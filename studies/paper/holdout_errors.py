@@ -41,7 +41,8 @@ def main(raw: Path) -> dict:
     s = training["segmentation"]
     seg = Segmentation(window=s["window"], reaction_shift=s["reaction_shift"],
                        window_shift=s["window_shift"], upset=Upset(**s["upset"]))
-    segments = segment_runs(result_csvs([raw / "train_ss"]), seg)
+    paths = result_csvs([raw / "train_ss"])
+    segments = segment_runs(paths, seg)
     y, run = segments.labels, segments.run
     _, test = cv_splits(y, 5, 0, run)[0]
     signals = model.used_signals()
@@ -69,7 +70,6 @@ def main(raw: Path) -> dict:
                     ("rupture run, k>=4" if r else "run without rupture")
                     for kk, r in zip(k_t[fp], rup_t[fp], strict=True))
     keep = ~(rup_t & (k_t == 1))
-    paths = result_csvs([raw / "train_ss"])
     fp_runs = []  # each false alarm's run: its peak F_t and where the window ends from it
     for i in np.flatnonzero(fp):
         cols = read_csv(paths[run[test][i]])
