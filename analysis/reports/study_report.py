@@ -554,7 +554,7 @@ def _test_ss_fp_sentence(r: dict[str, Any]) -> str:
             f"{_times(r['pr_fp_test_ss'] / r['pr_fp'])} times our Monte Carlo rate"
             if r["pr_fp"] else "")
     return (f"{counted_in}{rate}. The paper's text counts false alarms \"in a separate Monte "
-            "Carlo simulation run\" (Sec. Economic loss), our first column.")
+            "Carlo simulation run\" (Sec. Upset Condition Prediction), our first column.")
 
 
 def _fn_sentence(r: dict[str, Any], ref: dict[str, Any], rows: Sequence[dict[str, Any]],
