@@ -10,7 +10,8 @@
  *   SLAVE_FMU        an FMI 2.0 co-simulation instance: fmi2Set*, fmi2DoStep, fmi2Get*
  *                    through its entry points, with a unit transform per variable;
  *   SLAVE_IN_PROCESS a built-in model object: its float64 `inputs` are copied from the
- *                    bus, its Python `step(t, h)` is called, its `outputs` copied back.
+ *                    bus, its compiled step (a C function, fmus/common/compiled.py) or
+ *                    else its Python `step(t, h)` is called, its `outputs` copied back.
  * The GIL stays held: pythonfmu slaves re-enter it with PyGILState_Ensure.
  */
 #define PY_SSIZE_T_CLEAN
@@ -25,12 +26,21 @@ enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_NOT_FINITE = 4,
 enum { KIND_REAL = 0, KIND_INTEGER = 1, KIND_BOOLEAN = 2 };
 enum { SLAVE_FMU = 0, SLAVE_IN_PROCESS = 1 };
 enum { FMI_WARNING = 1, FMI_DISCARD = 2 };
+enum { COMPILED_PYTHON = -2 };  /* a compiled step's "take this step in Python" */
 
 typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*set_int_fn)(void *, const unsigned int *, size_t, const int *);
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
 typedef int (*get_int_fn)(void *, const unsigned int *, size_t, int *);
 typedef int (*do_step_fn)(void *, double, double, int);
+typedef int64_t (*compiled_step_fn)(double, double, double **);
+
+/* A built-in model's step as a C function on its arrays; function NULL: call Python. */
+typedef struct {
+    void *function;              /* int64 step(t, h, arrays): 0 ok, COMPILED_PYTHON, else a
+                                  * failure status */
+    double **arrays;
+} CompiledStep;
 
 /* One fmi2Set<kind> or fmi2Get<kind> call over n variables of an FMU slave. */
 typedef struct {
@@ -64,6 +74,7 @@ typedef struct {
     double *outputs;
     const int64_t *output_index;
     int64_t n_outputs;
+    const CompiledStep *compiled;  /* NULL or function NULL: the Python step */
 } Slave;
 
 typedef struct {
@@ -180,6 +191,17 @@ static int step_slave(const Plan *plan, int64_t c, double t, Outcome *out)
     if (exchange_slave(plan, c, 0, out))
         return 1;
     if (s->kind == SLAVE_IN_PROCESS) {
+        int64_t status = COMPILED_PYTHON;
+        if (s->compiled && s->compiled->function)
+            status = ((compiled_step_fn)s->compiled->function)(t, s->step_size,
+                                                               s->compiled->arrays);
+        if (status != COMPILED_PYTHON) {
+            if (status) {
+                fail(out, FAIL_EXCEPTION, c, status, -1);  /* != 0: the compiled step's */
+                return 1;
+            }
+            return exchange_slave(plan, c, 1, out);
+        }
         PyObject *result = PyObject_CallFunction(s->step, "dd", t, s->step_size);
         if (result == NULL) {
             fail(out, FAIL_EXCEPTION, c, 0, -1);
@@ -325,9 +347,10 @@ static PyObject *record_row(PyObject *self, PyObject *args)
 /* Sizes of the structures, so Python can check its ctypes mirrors. */
 static PyObject *sizes(PyObject *self, PyObject *unused)
 {
-    return Py_BuildValue("{s:n,s:n,s:n,s:n}", "Group", (Py_ssize_t)sizeof(Group),
+    return Py_BuildValue("{s:n,s:n,s:n,s:n,s:n}", "Group", (Py_ssize_t)sizeof(Group),
                          "Slave", (Py_ssize_t)sizeof(Slave), "Plan", (Py_ssize_t)sizeof(Plan),
-                         "Outcome", (Py_ssize_t)sizeof(Outcome));
+                         "Outcome", (Py_ssize_t)sizeof(Outcome),
+                         "CompiledStep", (Py_ssize_t)sizeof(CompiledStep));
 }
 
 static PyMethodDef methods[] = {
@@ -335,7 +358,7 @@ static PyMethodDef methods[] = {
     {"exchange", exchange, METH_VARARGS,
      "exchange(plan, outcome, slave, direction): set (0) or get (1) one slave's variables."},
     {"record", record_row, METH_VARARGS, "record(plan, outcome, 0, 0): record one row now."},
-    {"sizes", sizes, METH_NOARGS, "sizeof of Group, Slave, Plan and Outcome."},
+    {"sizes", sizes, METH_NOARGS, "sizeof of Group, Slave, Plan, Outcome and CompiledStep."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -355,7 +378,7 @@ PyMODINIT_FUNC PyInit__stepper(void)
         {"STOPPED", STOPPED},
         {"KIND_REAL", KIND_REAL}, {"KIND_INTEGER", KIND_INTEGER},
         {"KIND_BOOLEAN", KIND_BOOLEAN}, {"SLAVE_FMU", SLAVE_FMU},
-        {"SLAVE_IN_PROCESS", SLAVE_IN_PROCESS},
+        {"SLAVE_IN_PROCESS", SLAVE_IN_PROCESS}, {"COMPILED_PYTHON", COMPILED_PYTHON},
     };
     for (size_t k = 0; k < sizeof constants / sizeof constants[0]; k++)
         if (PyModule_AddIntConstant(m, constants[k].name, constants[k].value) < 0)

@@ -387,7 +387,7 @@ class System:
             return self._not_finite(t)
         slave = self.slaves[int(outcome.slave)]
         if code in (_stepper.FAIL_STEP, _stepper.FAIL_EXCEPTION):
-            message = slave.step_failure(int(outcome.status))
+            message = slave.step_failure(int(outcome.status), t)
         else:
             call = "fmi2Set" if code == _stepper.FAIL_SET else "fmi2Get"
             message = (f"{call}{KIND_NAMES.get(int(outcome.kind), '')} returned "

@@ -30,6 +30,10 @@ class Group(Structure):
                 ("add_index", POINTER(c_int64))]
 
 
+class CompiledStep(Structure):
+    _fields_ = [("function", c_void_p), ("arrays", POINTER(POINTER(c_double)))]
+
+
 class Slave(Structure):
     _fields_ = [("kind", c_int64), ("every", c_int64), ("step_size", c_double),
                 ("handle", c_void_p), ("do_step", c_void_p), ("n_set", c_int64),
@@ -38,7 +42,7 @@ class Slave(Structure):
                 ("input_index", POINTER(c_int64)), ("input_add", POINTER(c_int64)),
                 ("n_inputs", c_int64),
                 ("outputs", POINTER(c_double)), ("output_index", POINTER(c_int64)),
-                ("n_outputs", c_int64)]
+                ("n_outputs", c_int64), ("compiled", POINTER(CompiledStep))]
 
 
 class Plan(Structure):
@@ -60,7 +64,7 @@ class Outcome(Structure):
                 ("slave", c_int64), ("status", c_int64), ("kind", c_int64)]
 
 
-for _struct in (Group, Slave, Plan, Outcome):
+for _struct in (Group, CompiledStep, Slave, Plan, Outcome):
     if ctypes.sizeof(_struct) != _stepper.sizes()[_struct.__name__]:
         raise ImportError(f"orchestrator/plan.py's {_struct.__name__} does not match _stepper.c")
 

@@ -4,7 +4,8 @@
   third-party), called through its C entry points by the stepping kernel;
 - :class:`InProcessSlave`: a built-in component's plain model object (the same
   ``fmus/<role>/model.py`` code its FMU bundles), whose ``inputs``/``outputs``
-  arrays the kernel copies and whose ``step(t, h)`` it calls, with no FMI round trip.
+  arrays the kernel copies and whose compiled step (:mod:`kiteguard.fmus.common.compiled`),
+  or else ``step(t, h)``, it calls, with no FMI round trip.
 
 Both lay out their part of the plan from the same lists of (role variable, bus
 position) and initialise the same way: parameters, inputs from the bus, then
@@ -17,8 +18,11 @@ import ctypes
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
+from ..fmus.common import compiled
 from . import _stepper, fmu_cache
-from .plan import FMI_STATUS, PlanBuilder, Slave, pointer
+from .plan import FMI_STATUS, CompiledStep, PlanBuilder, Slave, pointer
 from .scenario import Component
 
 Wired = list[tuple[str, int]]  # (role variable, bus position)
@@ -133,7 +137,7 @@ class FmuSlave:
     def last_message(self) -> str:
         return f"; FMU says: {self.live.messages[-1]}" if self.live.messages else ""
 
-    def step_failure(self, status: int) -> str:
+    def step_failure(self, status: int, t: float) -> str:
         return f"fmi2DoStep returned {FMI_STATUS.get(status, status)}{self.last_message()}"
 
 
@@ -149,6 +153,11 @@ class InProcessSlave:
         self._drawn: list[tuple[str, float]] = []  # this run's uncertain parameters
         self._failure = ""
         self.index_of: dict[str, tuple[Any, int]] = {}
+        # the compiled step the kernel calls (function None: the Python step), set up anew
+        # at each initialisation, where a model may allocate its arrays or change its kind
+        self._compiled = CompiledStep()
+        self._compiled_arrays: tuple[list[Any], Any] = ([], None)  # arrays, pointer table
+        self._use_compiled = compiled.enabled() and hasattr(self.model, "compiled_step")
 
     def start_value(self, name: str) -> float:
         """The model's own value of role variable ``name`` before initialisation (an
@@ -183,7 +192,8 @@ class InProcessSlave:
                                 outputs=pointer(model.outputs, ctypes.c_double),
                                 output_index=pointer(builder.index([i for _, i in outputs]),
                                                      ctypes.c_int64),
-                                n_outputs=len(outputs)))
+                                n_outputs=len(outputs),
+                                compiled=ctypes.pointer(self._compiled)))
 
     def _step(self, t: float, h: float) -> None:
         try:
@@ -201,9 +211,35 @@ class InProcessSlave:
             self.model.initialize()
         except Exception as exc:
             raise SlaveFailure(f"initialization failed: {exc}") from None
+        self._set_up_compiled_step()
+
+    def _set_up_compiled_step(self) -> None:
+        """Point the kernel at the model's compiled step and its arrays, if it has one now."""
+        step = self.model.compiled_step() if self._use_compiled else None
+        if step is None:
+            self._compiled.function = None
+            return
+        address, arrays = step
+        for array in arrays:
+            if array.dtype != np.float64 or not array.flags.c_contiguous:
+                raise SlaveFailure(f"compiled step: an array of {type(self.model).__name__} is "
+                                   f"not C-ordered float64 ({array.dtype}, {array.shape})")
+        table = (ctypes.POINTER(ctypes.c_double) * len(arrays))(
+            *[pointer(a, ctypes.c_double) for a in arrays])
+        self._compiled_arrays = (arrays, table)  # alive while the kernel may call
+        self._compiled.arrays = ctypes.cast(table, ctypes.POINTER(ctypes.POINTER(
+            ctypes.c_double)))
+        self._compiled.function = address
 
     def last_message(self) -> str:
         return f"; model says: {self._failure}" if self._failure else ""
 
-    def step_failure(self, status: int) -> str:
-        return f"step raised {self._failure}"
+    def step_failure(self, status: int, t: float) -> str:
+        """What went wrong in the step from ``t``: the Python step's exception (status 0)
+        or the compiled step's status."""
+        if status == 0:
+            return f"step raised {self._failure}"
+        reason = (self.model.failure(status) if status != compiled.EXCEPTION else
+                  "its compiled step raised an exception (numba passes no message; "
+                  f"{compiled.SWITCH}=0 steps it through Python, whose exception names it)")
+        return f"step raised {self.role} at t = {t:.6g} s: {reason}"

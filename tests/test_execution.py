@@ -1,5 +1,8 @@
 """How built-ins run: as FMUs through FMI or as plain models in process, the same run either way.
 
+In process, each built-in's compiled step (a C function the kernel calls) runs the same
+arithmetic as its Python ``step``: the same CSV, the same failure messages.
+
 Also the scenario's manipulators: an override holds an input for a time window.
 """
 
@@ -13,6 +16,8 @@ from test_third_party import MAPPING, MONITOR, _third_party_scenario
 
 from kiteguard.analysis.awe import awe_observers
 from kiteguard.analysis.cli import main
+from kiteguard.fmus.common import compiled
+from kiteguard.orchestrator import _stepper
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.master import System, run_scenario
 from kiteguard.orchestrator.scenario import load_scenario
@@ -58,6 +63,51 @@ def test_in_process_reports_a_crash_like_the_fmu(fmu_dir: Path) -> None:
         assert "below the ground" in summary["error"]
 
 
+THRESHOLD_MONITOR = ["components.monitor.fmu=builtin:monitor",
+                     "components.monitor.parameters.margin=0.02"]
+
+
+@pytest.mark.parametrize("shadow", [False, True])
+def test_compiled_steps_fly_the_python_steps_bit_for_bit(shadow: bool, fmu_dir: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """Plant, controller and a threshold monitor that alarms (F_set + 2 %): the same rows."""
+    overrides = [*THRESHOLD_MONITOR, f"components.monitor.parameters.shadow={str(shadow).lower()}",
+                 "stop_time=120"]
+    runs = {}
+    for switch in ("1", "0"):
+        monkeypatch.setenv(compiled.SWITCH, switch)
+        system = System(load_scenario("paper", overrides), fmu_dir, "in_process")
+        runs[switch] = system.run(seed=3)
+        if switch == "1":  # after the run's initialisation: every model compiled
+            assert all(s._compiled.function is not None for s in system.slaves)  # noqa: SLF001
+        else:
+            assert all(s._compiled.function is None for s in system.slaves)  # noqa: SLF001
+    assert runs["1"].summary["status"] == runs["0"].summary["status"] == "ok"
+    assert runs["1"].signal("monitor.upset_score").max() > 0.0  # it alarmed
+    assert bool(runs["1"].signal("monitor.upset_flag").any()) is (not shadow)
+    assert np.array_equal(runs["1"].data, runs["0"].data)
+
+
+def test_a_compiled_step_fails_in_the_words_of_the_python_step(
+        fmu_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    crash = ["stop_time=5", "components.aircraft.parameters.position0_O_z=-1.0",
+             "components.aircraft.parameters.velocity0_O_z=10.0"]
+    errors = {}
+    for switch in ("1", "0"):
+        monkeypatch.setenv(compiled.SWITCH, switch)
+        errors[switch] = System(load_scenario("default", crash), fmu_dir,
+                                "in_process").run().summary["error"]
+    assert "crashed: altitude" in errors["1"]
+    assert errors["1"] == errors["0"]
+
+
+def test_a_compiled_step_that_raised_says_how_to_see_the_exception(fmu_dir: Path) -> None:
+    system = System(load_scenario("default"), fmu_dir, "in_process")
+    message = system.slaves[1].step_failure(compiled.EXCEPTION, 1.5)
+    assert message.startswith(f"step raised {system.slaves[1].role} at t = 1.5 s: its compiled")
+    assert f"{compiled.SWITCH}=0" in message
+
+
 OVERRIDE = ["stop_time=30", "manipulators=[{override: controller.upset_flag, value: true, "
             "start: 20.0, stop: 20.5}]"]
 
@@ -88,3 +138,7 @@ def test_run_cli_chooses_the_execution(tmp_path: Path, fmu_dir: Path) -> None:
     assert main(args + ["--out", str(tmp_path / "b")]) == 0
     assert (tmp_path / "a" / "default.csv").read_bytes() == \
         (tmp_path / "b" / "default.csv").read_bytes()
+
+
+def test_the_kernel_and_the_models_agree_on_the_python_status() -> None:
+    assert _stepper.COMPILED_PYTHON == compiled.PYTHON

@@ -46,3 +46,25 @@ def test_svm_monitor_fmu_scores_the_run_as_the_offline_model(tmp_path: Path,
     np.testing.assert_allclose(score[ends], offline, rtol=0, atol=1e-9)
     assert np.array_equal(flag[ends] > 0.5, offline > 0)
     assert np.ptp(offline) > 0  # the score moves with the run
+
+
+@pytest.mark.parametrize("shadow", [False, True])
+def test_svm_monitor_steps_alike_with_and_without_compiled_steps(
+        shadow: bool, tmp_path: Path, fmu_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """In process, the SVM's sample clock is compiled and its samples are Python's: the rows
+    are those of the all-Python steps, bit for bit."""
+    from kiteguard.fmus.common import compiled
+
+    windows, labels = synthetic_windows(40, 400, seed=4, signals=tuple(COLUMNS))
+    model = tr.train(windows, labels, FS, tmp_path / "model", n_splits=3, max_features=2,
+                     n_components=50, seed=1).path
+    overrides = ["stop_time=12.0", f"components.monitor.parameters.model_path={model}",
+                 f"components.monitor.parameters.shadow={str(shadow).lower()}"]
+    runs = {}
+    for switch in ("1", "0"):
+        monkeypatch.setenv(compiled.SWITCH, switch)
+        runs[switch] = System(load_scenario("default", overrides), fmu_dir,
+                              "in_process").run(seed=2)
+    assert runs["1"].summary["status"] == "ok", runs["1"].summary["error"]
+    assert np.ptp(runs["1"].signal("monitor.upset_score")) > 0  # it scored
+    assert np.array_equal(runs["1"].data, runs["0"].data)

@@ -42,10 +42,12 @@ arrays: it allocates nothing and leaves no work to Python.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 
+from ..common.compiled import EXCEPTION, OK, compiled
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.vehicle import (
@@ -77,6 +79,8 @@ STATE_SIZE = BODY_SIZE + 3  # and the surface deflections (aileron, elevator, ru
 # (k_motor throttle)^2, the mass) and the surfaces' row: commands within the limits (0:3),
 # mid-step deflections (3:6).
 K1, K2, K3, K4, STAGE, HELD, SURFACES = range(7)
+S_SUBSTEPS, S_RHO, S_GRAVITY, S_MASS = range(4)  # the settings array
+CRASHED = 1  # status of a step that ended below the ground
 # Positions in the role arrays (contract order, tests/test_aircraft.py checks them).
 IN_COMMANDS, IN_THROTTLE, IN_TETHER_FORCE, IN_WIND = 0, 3, 4, 7
 OUT_POSITION, OUT_VELOCITY, OUT_ACCEL, OUT_QUAT, OUT_EULER, OUT_OMEGA = 0, 3, 6, 9, 13, 16
@@ -154,14 +158,24 @@ class RigidBodyAircraft(Ports):
             *euler_to_quat(self.roll0, self.pitch0, self.yaw0),
             self.omega0_B_x, self.omega0_B_y, self.omega0_B_z)
         self._state[BODY_SIZE:] = 0.0
-        self._settings = (max(int(self.substeps), 1), float(self.rho), float(self.gravity),
-                          float(self.mass))
-        _start(self.inputs, self.outputs, self._state, self._work, *self._settings[1:])
+        self._settings = np.array([max(int(self.substeps), 1), self.rho, self.gravity,
+                                   self.mass], dtype=float)
+        _start(self.inputs, self.outputs, self._state, self._work, *self._settings[S_RHO:])
 
     def step(self, t: float, h: float) -> None:
         """Advance from t to t + h with the inputs held."""
-        if _step(self.inputs, self.outputs, self._state, self._work, h, *self._settings):
-            raise RuntimeError(f"crashed: altitude {-self._state[2]:.2f} m is below the ground")
+        status = _step(self.inputs, self.outputs, self._state, self._work, self._settings, h)
+        if status != OK:
+            raise RuntimeError(self.failure(status))
+
+    def failure(self, status: int) -> str:
+        """What the step's ``status`` means (the words of its exception)."""
+        return f"crashed: altitude {-self._state[2]:.2f} m is below the ground"
+
+    def compiled_step(self) -> tuple[int, list[np.ndarray]]:
+        """:meth:`step` as a C function and its arrays (:mod:`..common.compiled`)."""
+        return _compiled_step(), [self.inputs, self.outputs, self._state, self._work,
+                                  self._settings]
 
 
 @njit(cache=True)
@@ -174,12 +188,30 @@ def _start(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, work: np.
 
 @njit(cache=True)
 def _step(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, work: np.ndarray,
-          h: float, substeps: int, rho: float, gravity: float, mass: float) -> bool:
-    """One communication step h in ``substeps`` RK4 sub-steps; True if below the ground."""
-    _hold(inputs, rho, gravity, mass, work)
+          settings: np.ndarray, h: float) -> int:
+    """One communication step h in ``settings[S_SUBSTEPS]`` RK4 sub-steps; ``CRASHED`` if it
+    ends below the ground, else ``OK``."""
+    substeps = int(settings[S_SUBSTEPS])
+    _hold(inputs, settings[S_RHO], settings[S_GRAVITY], settings[S_MASS], work)
     advance(state, work, h / substeps, substeps)
     _publish(state, work, outputs)
-    return state[2] > 0.0
+    return CRASHED if state[2] > 0.0 else OK
+
+
+N_INPUTS, N_OUTPUTS = len(RigidBodyAircraft.INPUTS), len(RigidBodyAircraft.OUTPUTS)
+
+
+def _step_arrays(t: float, h: float, arrays: Any) -> int:
+    """:func:`_step` on the arrays inputs, outputs, state, work, settings (compiled step)."""
+    try:
+        return _step(carray(arrays[0], N_INPUTS), carray(arrays[1], N_OUTPUTS),
+                     carray(arrays[2], STATE_SIZE), carray(arrays[3], (SURFACES + 1, BODY_SIZE)),
+                     carray(arrays[4], 4), h)
+    except Exception:
+        return EXCEPTION
+
+
+_compiled_step = compiled(_step_arrays)
 
 
 @njit(cache=True)

@@ -55,10 +55,12 @@ from __future__ import annotations
 
 import math
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 
+from ..common.compiled import EXCEPTION, OK, compiled
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.roles import role_variables
@@ -342,11 +344,29 @@ class PumpingCycleController(Ports):
     def step(self, t: float, h: float) -> None:
         advance(self.params, self.inputs, self.state, self.outputs, h)
 
+    def compiled_step(self) -> tuple[int, list[np.ndarray]]:
+        """:meth:`step` as a C function and its arrays (:mod:`..common.compiled`)."""
+        return _compiled_step(), [self.params, self.inputs, self.state, self.outputs]
+
 
 # positions in the arrays, named as the parameters and the role variables
 Param = IntEnum("Param", [p.name for p in PumpingCycleController.PARAMETERS], start=0)
 Input = IntEnum("Input", PumpingCycleController.INPUTS, start=0)
 Output = IntEnum("Output", PumpingCycleController.OUTPUTS, start=0)
+N_PARAMS, N_INPUTS, N_OUTPUTS = len(Param), len(Input), len(Output)
+
+
+def _step_arrays(t: float, h: float, arrays: Any) -> int:
+    """:func:`advance` on the arrays params, inputs, state, outputs (compiled step)."""
+    try:
+        advance(carray(arrays[0], N_PARAMS), carray(arrays[1], N_INPUTS),
+                carray(arrays[2], STATE_SIZE), carray(arrays[3], N_OUTPUTS), h)
+    except Exception:
+        return EXCEPTION
+    return OK
+
+
+_compiled_step = compiled(_step_arrays)
 
 
 @njit(cache=True)

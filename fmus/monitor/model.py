@@ -61,10 +61,12 @@ them for a selected spectral feature of a window longer than
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 
+from ..common.compiled import EXCEPTION, OK, PYTHON, compiled
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.vehicle import FIGURE_OF_EIGHT_MODES, TRACTION_FORCE_SET
@@ -82,7 +84,8 @@ _GRID_TOL = 1e-6  # a time is on the sample grid when |t f_s - round(t f_s)| is 
 # Positions in the role arrays (contract order, tests/test_monitor.py checks them).
 IN_WIND, IN_DIRECTION, IN_FORCE, IN_FORCE_SET, IN_MODE = 0, 3, 5, 8, 9
 OUT_FLAG, OUT_SCORE = 0, 1
-MARGIN, REFERENCE, LEAD, BANDWIDTH = range(4)  # the settings array
+MARGIN, REFERENCE, LEAD, BANDWIDTH, SHADOW = range(5)  # the settings array
+DUE, RATE = range(2)  # the SVM's sample clock: the step end (t + h) f_s from which to sample
 
 
 class Monitor(Ports):
@@ -115,7 +118,7 @@ class Monitor(Ports):
 
     def initialize(self) -> None:
         self._settings = np.array([self.margin, self.force_set_traction, self.lead_time,
-                                   self.rate_bandwidth], dtype=float)
+                                   self.rate_bandwidth, bool(self.shadow)], dtype=float)
         if not self.model_path:
             self._svm = None
             self._rate = np.array([self.inputs[IN_FORCE], 0.0])  # last F_t, filtered rate
@@ -152,6 +155,7 @@ class Monitor(Ports):
         self._buffer = np.zeros((len(self._signals), 2 * svm.window_len))
         self._count = 0  # samples taken so far
         self._last: int | None = None  # grid index of the newest sample, None: start time
+        self._clock = np.array([-math.inf, svm.sample_rate])  # DUE: any step, before the first
         self.upset_flag = False
         self.upset_score = 0.0
         self._sample(svm)
@@ -160,9 +164,17 @@ class Monitor(Ports):
     def step(self, t: float, h: float) -> None:
         if self._svm is None:
             _threshold(self.inputs, self.outputs, self._settings, self._rate, h)
-        elif self._last is None or (t + h) * self._svm.sample_rate >= self._last + 1 - _GRID_TOL:
+        elif (t + h) * self._clock[RATE] >= self._clock[DUE]:
             self._predict(t, h, self._svm)  # else the step ends before the next sample
         self._silence()
+
+    def compiled_step(self) -> tuple[int, list[np.ndarray]]:
+        """:meth:`step` as a C function and its arrays (:mod:`..common.compiled`): the
+        threshold predictor's whole step; the SVM's sample clock, which hands a step that
+        ends on a sample instant to the Python step."""
+        if self._svm is not None:
+            return _compiled_svm_clock(), [self._clock]
+        return _compiled_step(), [self.inputs, self.outputs, self._settings, self._rate]
 
     def _silence(self) -> None:
         """In shadow mode, clear the flag the step may have raised (the score stays)."""
@@ -175,6 +187,7 @@ class Monitor(Ports):
         if self._last is None:  # the initial sample belongs to the start time t
             start = t * rate
             self._last = round(start)
+            self._clock[DUE] = self._last + 1 - _GRID_TOL
             if abs(start - self._last) > _GRID_TOL:
                 raise ValueError(f"start time {t} s is not on the {rate:g} Hz sample grid")
         end = (t + h) * rate
@@ -189,6 +202,7 @@ class Monitor(Ports):
                              f"({rate:g} Hz): the communication step must divide 1 / f_s")
         if k == self._last + 1:
             self._last = k
+            self._clock[DUE] = self._last + 1 - _GRID_TOL
             self._sample(svm)
 
     def _sample(self, svm: SvmModel) -> None:
@@ -236,6 +250,35 @@ def _threshold(inputs: np.ndarray, outputs: np.ndarray, settings: np.ndarray,
         score = threshold_score(expected, settings[MARGIN], settings[REFERENCE])
     outputs[OUT_SCORE] = score
     outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
+
+
+N_INPUTS, N_OUTPUTS = len(Monitor.INPUTS), len(Monitor.OUTPUTS)
+
+
+def _step_arrays(t: float, h: float, arrays: Any) -> int:
+    """The threshold predictor's step on the arrays inputs, outputs, settings, rate,
+    silenced in shadow mode (compiled step)."""
+    try:
+        outputs, settings = carray(arrays[1], N_OUTPUTS), carray(arrays[2], SHADOW + 1)
+        _threshold(carray(arrays[0], N_INPUTS), outputs, settings, carray(arrays[3], 2), h)
+        if settings[SHADOW] != 0.0:
+            outputs[OUT_FLAG] = 0.0
+    except Exception:
+        return EXCEPTION
+    return OK
+
+
+_compiled_step = compiled(_step_arrays)
+
+
+def _svm_clock_arrays(t: float, h: float, arrays: Any) -> int:
+    """The SVM's step on its sample clock: nothing to do before the next sample instant
+    (the outputs hold), else the Python step's (compiled step)."""
+    clock = carray(arrays[0], RATE + 1)
+    return PYTHON if (t + h) * clock[RATE] >= clock[DUE] else OK
+
+
+_compiled_svm_clock = compiled(_svm_clock_arrays)
 
 
 @njit(cache=True)

@@ -54,10 +54,12 @@ d_t, Cd, J, c_f, the limits) are in :mod:`..common.vehicle`.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 
+from ..common.compiled import EXCEPTION, OK, compiled
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 from ..common.vehicle import (
@@ -78,6 +80,9 @@ from ..common.vehicle import (
 from ..wind.model import shear_speed
 
 STABILITY_MARGIN = 0.5  # sub-step as a fraction of the stability limit
+# the settings array; S_POINTS (n_s + 1) gives the compiled step the state's shape
+S_SUBSTEPS, S_LENGTH_MIN, S_DRUM, S_BRAKE, S_RHO, S_GRAVITY, S_ACCEL_LIMIT, S_POINTS = range(8)
+TOO_SHORT = 1  # status of a step refused: the tether is below length_min
 # Planes of the tether array (5, n_s + 1, 3), rows j in O: the positions and velocities of
 # the points 0 (ground) .. n_s (kite); per segment j (rows 0 .. n_s - 1) the tension force
 # on point j, half the drag, and the mean wind at the midpoint (x, y).
@@ -155,16 +160,26 @@ class ParticleTetherWinch(Ports):
         self._tether[P, n] = self.inputs[IN_KITE:IN_KITE + 3]
         self._tether[V, n] = self.inputs[IN_KITE + 3:IN_KITE + 6]
         self._hang()
-        self._settings = (max(int(self.substeps), 1), float(self.length_min),
-                          float(self.drum_radius), bool(self.brake), float(self.rho),
-                          float(self.gravity), float(self.accel_limit))
-        _start(self.inputs, self.outputs, self._tether, self._settings[4], self._settings[5])
+        self._settings = np.array([max(int(self.substeps), 1), self.length_min,
+                                   self.drum_radius, bool(self.brake), self.rho, self.gravity,
+                                   self.accel_limit, n + 1], dtype=float)
+        _start(self.inputs, self.outputs, self._tether, self._settings[S_RHO],
+               self._settings[S_GRAVITY])
 
     def step(self, t: float, h: float) -> None:
         """Advance tether and winch from t to t + h (inputs held, kite end on p + v t)."""
-        if _step(self.inputs, self.outputs, self._tether, h, *self._settings):
-            raise ValueError(f"tether length {self.tether_length:.3f} m is below length_min "
-                             f"= {self.length_min} m")
+        status = _step(self.inputs, self.outputs, self._tether, self._settings, h)
+        if status != OK:
+            raise ValueError(self.failure(status))
+
+    def failure(self, status: int) -> str:
+        """What the step's ``status`` means (the words of its exception)."""
+        return (f"tether length {self.tether_length:.3f} m is below length_min "
+                f"= {self.length_min} m")
+
+    def compiled_step(self) -> tuple[int, list[np.ndarray]]:
+        """:meth:`step` as a C function and its arrays (:mod:`..common.compiled`)."""
+        return _compiled_step(), [self.inputs, self.outputs, self._tether, self._settings]
 
     def points_O(self) -> list[tuple[float, float, float]]:
         """Positions (m, frame O) of the points 0 (ground) .. n_s (kite)."""
@@ -214,14 +229,17 @@ def _start(inputs: np.ndarray, outputs: np.ndarray, tether: np.ndarray, rho: flo
 
 
 @njit(cache=True)
-def _step(inputs: np.ndarray, outputs: np.ndarray, tether: np.ndarray, h: float,
-          substeps: int, length_min: float, drum_radius: float, brake: bool, rho: float,
-          gravity: float, accel_limit: float) -> bool:
-    """One communication step h; True (and nothing done) if the tether is below length_min."""
+def _step(inputs: np.ndarray, outputs: np.ndarray, tether: np.ndarray, settings: np.ndarray,
+          h: float) -> int:
+    """One communication step h; ``TOO_SHORT`` (and nothing done) if the tether is below
+    length_min, else ``OK``."""
+    substeps, length_min = int(settings[S_SUBSTEPS]), settings[S_LENGTH_MIN]
+    drum_radius, brake = settings[S_DRUM], settings[S_BRAKE] != 0.0
+    rho, gravity, accel_limit = settings[S_RHO], settings[S_GRAVITY], settings[S_ACCEL_LIMIT]
     n = tether.shape[1] - 1
     length = outputs[OUT_LENGTH]
     if length < length_min:
-        return True
+        return TOO_SHORT
     shortest = max(length + REEL_SPEED_MIN * h, length_min)  # in this step
     n_sub = max(substeps, 1,
                 math.ceil(h / (STABILITY_MARGIN * stable_substep(shortest / n, n))))
@@ -232,7 +250,23 @@ def _step(inputs: np.ndarray, outputs: np.ndarray, tether: np.ndarray, h: float,
     force_ground = _advance(inputs, outputs, tether, n_sub, h / n_sub, drum_radius, brake,
                             rho, gravity, accel_limit)
     _publish(outputs, tether, force_ground, gravity)
-    return False
+    return OK
+
+
+N_INPUTS, N_OUTPUTS = len(ParticleTetherWinch.INPUTS), len(ParticleTetherWinch.OUTPUTS)
+
+
+def _step_arrays(t: float, h: float, arrays: Any) -> int:
+    """:func:`_step` on the arrays inputs, outputs, tether state, settings (compiled step)."""
+    try:
+        settings = carray(arrays[3], S_POINTS + 1)
+        return _step(carray(arrays[0], N_INPUTS), carray(arrays[1], N_OUTPUTS),
+                     carray(arrays[2], (5, int(settings[S_POINTS]), 3)), settings, h)
+    except Exception:
+        return EXCEPTION
+
+
+_compiled_step = compiled(_step_arrays)
 
 
 @njit(cache=True)

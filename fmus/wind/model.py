@@ -27,10 +27,12 @@ arrays; :func:`shear_speed` is also the tether's mean-wind profile.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import carray, njit
 
+from ..common.compiled import EXCEPTION, OK, compiled
 from ..common.parameters import Parameter, defaults
 from ..common.ports import Ports
 
@@ -48,12 +50,16 @@ IN_ETA, IN_POSITION_Z, IN_AIRSPEED = 0, 5, 6
 OUT_WIND, OUT_PROFILE = 0, 3  # wind_O (3); shear speed, height, roughness, direction
 OUT_DIRECTION = 6
 NEXT_SAMPLE, GUST_DISTANCE = 3, 4  # in the state array, after the turbulence u, v, w
+STATE_SIZE = 5
 # Positions in the events array of the gust and the shift parameters (EVENT_PARAMETERS).
 EV_GUST, EV_LENGTH, EV_GUST_START, EV_PLATEAU = 0, 3, 4, 5
 EV_SHIFT_START, EV_SHIFT_DURATION, EV_SHIFT_SPEED, EV_SHIFT_DIRECTION = 6, 7, 8, 9
 EVENT_PARAMETERS = ("gust_u", "gust_v", "gust_w", "gust_length", "gust_start", "gust_plateau",
                     "shift_start", "shift_duration", "shift_speed", "shift_direction")
 L_HIGH = 1750.0 * FT  # m, scale length above 2000 ft
+# The settings array: the mean wind, the turbulence, then the EVENT_PARAMETERS.
+S_SPEED, S_HEIGHT, S_ROUGHNESS, S_DIRECTION, S_INTENSITY, S_W20, S_EVENTS = range(7)
+SETTINGS_SIZE = S_EVENTS + len(EVENT_PARAMETERS)
 
 
 @njit(cache=True)
@@ -173,7 +179,7 @@ class WindModel(Ports):
         for name, value in defaults(self.PARAMETERS).items():
             setattr(self, name, value)
         self.airspeed = 20.0  # the contract's start value
-        self._state = np.zeros(5)  # turbulence u, v, w along W, next sample, gust distance
+        self._state = np.zeros(STATE_SIZE)  # turbulence u, v, w along W, next sample, gust distance
         self._publish_profile()  # start values a master may hand on before initialisation
 
     def initialize(self) -> None:
@@ -184,16 +190,18 @@ class WindModel(Ports):
         if self.speed_ref + self.shift_speed < 0.0:
             raise ValueError(f"speed_ref + shift_speed must be >= 0, got {self.speed_ref} + "
                              f"{self.shift_speed}")
-        self._settings = (float(self.speed_ref), float(self.height_ref), float(self.roughness),
-                          float(self.direction), int(self.intensity),
-                          float(self.turbulence_w20),
-                          np.array([float(getattr(self, n)) for n in EVENT_PARAMETERS]))
-        speed_ref, height_ref, roughness, direction, _, _, events = self._settings
-        _output(self.inputs, self.outputs, self._state, 0.0, speed_ref, height_ref, roughness,
-                direction, events)
+        self._settings = np.array([self.speed_ref, self.height_ref, self.roughness,
+                                   self.direction, self.intensity, self.turbulence_w20,
+                                   *(getattr(self, n) for n in EVENT_PARAMETERS)], dtype=float)
+        _output(self.inputs, self.outputs, self._state, 0.0, *self._settings[:S_INTENSITY],
+                self._settings[S_EVENTS:])
 
     def step(self, t: float, h: float) -> None:
-        _step(self.inputs, self.outputs, self._state, t, h, *self._settings)
+        _step(self.inputs, self.outputs, self._state, self._settings, t, h)
+
+    def compiled_step(self) -> tuple[int, list[np.ndarray]]:
+        """:meth:`step` as a C function and its arrays (:mod:`..common.compiled`)."""
+        return _compiled_step(), [self.inputs, self.outputs, self._state, self._settings]
 
     def _publish_profile(self) -> None:
         """The shear profile outputs: the parameters, for the tether's mean wind."""
@@ -202,11 +210,11 @@ class WindModel(Ports):
 
 
 @njit(cache=True)
-def _step(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, t: float, h: float,
-          speed_ref: float, height_ref: float, roughness: float, direction: float,
-          intensity: int, w20: float, events: np.ndarray) -> None:
+def _step(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, settings: np.ndarray,
+          t: float, h: float) -> None:
     """Draw the filters forward at every 10 Hz sample instant in [t, t + h), fly the part
     of the step after the gust's onset into it; the wind at t + h."""
+    intensity, w20, events = int(settings[S_INTENSITY]), settings[S_W20], settings[S_EVENTS:]
     while state[NEXT_SAMPLE] < t + h - 1e-9:
         if state[NEXT_SAMPLE] >= t - 1e-9:
             _sample(inputs, state, intensity, w20)
@@ -214,7 +222,24 @@ def _step(inputs: np.ndarray, outputs: np.ndarray, state: np.ndarray, t: float, 
     flown = t + h - max(t, events[EV_GUST_START])
     if flown > 0.0:
         state[GUST_DISTANCE] += max(inputs[IN_AIRSPEED], 0.0) * flown
-    _output(inputs, outputs, state, t + h, speed_ref, height_ref, roughness, direction, events)
+    _output(inputs, outputs, state, t + h, settings[S_SPEED], settings[S_HEIGHT],
+            settings[S_ROUGHNESS], settings[S_DIRECTION], events)
+
+
+N_INPUTS, N_OUTPUTS = len(WindModel.INPUTS), len(WindModel.OUTPUTS)
+
+
+def _step_arrays(t: float, h: float, arrays: Any) -> int:
+    """:func:`_step` on the arrays inputs, outputs, state, settings (compiled step)."""
+    try:
+        _step(carray(arrays[0], N_INPUTS), carray(arrays[1], N_OUTPUTS),
+              carray(arrays[2], STATE_SIZE), carray(arrays[3], SETTINGS_SIZE), t, h)
+    except Exception:
+        return EXCEPTION
+    return OK
+
+
+_compiled_step = compiled(_step_arrays)
 
 
 @njit(cache=True)
