@@ -114,6 +114,26 @@ def test_load_model_rejects_other_arrays(trained: tr.TrainResult, tmp_path: Path
         svm.load_model(path)
 
 
+def test_a_shared_model_is_read_again_once_its_files_change(trained: tr.TrainResult,
+                                                           tmp_path: Path) -> None:
+    path = svm.save_model(tr.load_model(trained.path), tmp_path / "model.json")
+    first = svm.shared_model(tmp_path)
+    assert svm.shared_model(path) is first  # one read per process
+    with np.load(path.with_suffix(".npz")) as data:
+        arrays = dict(data)
+    arrays["coef"] = arrays["coef"] + 1.0
+    np.savez(path.with_suffix(".npz"), **arrays)  # arrays changed, header not: refused
+    with pytest.raises(ValueError, match="checksum"):
+        svm.shared_model(path)
+    changed = svm.save_model(svm.load_model(trained.path), tmp_path / "model.json")
+    again = svm.shared_model(changed)
+    assert again is not first
+    np.testing.assert_array_equal(again.coef, first.coef)
+    (tmp_path / "other.json").write_text('{"format": "something else"}')
+    with pytest.raises(ValueError, match="not a kiteguard-svm model file"):
+        svm.shared_model(tmp_path / "other.json")
+
+
 def synthetic_run(seed: int, upset_at: float | None, duration: float = 10.0
                   ) -> dict[str, np.ndarray]:
     """A 10 Hz run with noisy signals; with an upset, F_t ramps to 2.5 kN over 1.5 s."""

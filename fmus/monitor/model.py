@@ -75,7 +75,7 @@ from .svm import (
     INPUT_SIGNALS,
     WIND_SIGNALS,
     SvmModel,
-    load_model,
+    shared_model,
     wind_w_sample,
     window_decision,
 )
@@ -125,7 +125,7 @@ class Monitor(Ports):
             _threshold(self.inputs, self.outputs, self._settings, self._rate, 0.0)
             self._silence()
             return
-        svm = load_model(self.model_path)
+        svm = shared_model(self.model_path)
         self._signals = svm.used_signals()
         unknown = [s for s in self._signals if s not in WIND_SIGNALS and s not in INPUT_SIGNALS]
         if unknown:

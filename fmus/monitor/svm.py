@@ -30,6 +30,7 @@ SHA-256 so a header never silently pairs with other arrays.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -244,11 +245,14 @@ def save_model(model: SvmModel, path: str | Path) -> Path:
     return path
 
 
+def _header_path(path: str | Path) -> Path:
+    path = Path(path)
+    return path / "model.json" if path.is_dir() else path
+
+
 def load_model(path: str | Path) -> SvmModel:
     """Read a model file: the JSON header (or a folder holding ``model.json``) and its arrays."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "model.json"
+    path = _header_path(path)
     header = json.loads(path.read_text())
     if header.get("format") != FORMAT:
         raise ValueError(f"{path} is not a {FORMAT} model file")
@@ -266,3 +270,29 @@ def load_model(path: str | Path) -> SvmModel:
         f_high=float(header["f_high"]), features=list(header["features"]),
         gamma=float(header["gamma"]), intercept=float(header["intercept"]),
         header=header, **arrays)
+
+
+def _stamp(path: Path) -> tuple[int, int]:
+    stat = path.stat()
+    return stat.st_mtime_ns, stat.st_size
+
+
+def shared_model(path: str | Path) -> SvmModel:
+    """:func:`load_model`, read once per process while its two files stay as they are.
+
+    The monitor initialises once per run, and reading and checking the arrays of a model
+    with 500 components (a 2 MB checksum, the folded weights) cost about as much as its
+    scores over a whole pumping cycle. The model is shared: read it, never write it.
+    """
+    header = _header_path(path).resolve()
+    name = json.loads(header.read_text()).get("arrays")
+    if not isinstance(name, str) or not (header.parent / name).is_file():
+        return load_model(header)  # not a model file: its error
+    arrays = header.parent / name
+    return _model_at(header, _stamp(header), arrays, _stamp(arrays))
+
+
+@functools.lru_cache(maxsize=8)
+def _model_at(header: Path, header_stamp: tuple[int, int], arrays: Path,
+              arrays_stamp: tuple[int, int]) -> SvmModel:
+    return load_model(header)
