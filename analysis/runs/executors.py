@@ -27,7 +27,7 @@ from __future__ import annotations
 import hashlib
 import math
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -163,14 +163,14 @@ class LocalExecutor(Evaluator):
             self._pool.submit(sandbox.evaluate, self.model, s, self.timeout): i
             for i, s in enumerate(samples)}
         outcomes: list[Outcome | None] = [None] * len(samples)
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = futures[fut]
-                outcomes[i] = fut.result()
-                if on_result is not None:
-                    on_result(i, outcomes[i])
+        # as_completed waits on every future once; a wait(FIRST_COMPLETED) per completion
+        # walks all the pending ones each time, which with 2e4 samples kept this process
+        # busy for half a core, beside the sandboxes
+        for fut in as_completed(futures):
+            i = futures[fut]
+            outcomes[i] = fut.result()
+            if on_result is not None:
+                on_result(i, outcomes[i])
         return complete(outcomes)
 
     def close(self) -> None:
