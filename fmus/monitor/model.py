@@ -186,8 +186,7 @@ class Monitor(Ports):
         rate = svm.sample_rate
         if self._last is None:  # the initial sample belongs to the start time t
             start = t * rate
-            self._last = round(start)
-            self._clock[DUE] = self._last + 1 - _GRID_TOL
+            self._sampled(round(start))
             if abs(start - self._last) > _GRID_TOL:
                 raise ValueError(f"start time {t} s is not on the {rate:g} Hz sample grid")
         end = (t + h) * rate
@@ -201,9 +200,13 @@ class Monitor(Ports):
             raise ValueError(f"step {t} + {h} s skips the sample at {(self._last + 1) / rate} s "
                              f"({rate:g} Hz): the communication step must divide 1 / f_s")
         if k == self._last + 1:
-            self._last = k
-            self._clock[DUE] = self._last + 1 - _GRID_TOL
+            self._sampled(k)
             self._sample(svm)
+
+    def _sampled(self, k: int) -> None:
+        """The newest sample is now grid index k: the clock falls due at the next one."""
+        self._last = k
+        self._clock[DUE] = k + 1 - _GRID_TOL
 
     def _sample(self, svm: SvmModel) -> None:
         """Push the current inputs into the ring buffer; score the window once it is full."""
