@@ -35,6 +35,10 @@ KEPT_SIGNALS: tuple[str, ...] = (
 """What a study keeps unless it declares its own list (signals a run lacks are left out)."""
 
 DIGITS = 9  # significant digits: far below the models' accuracy, a third smaller than 17
+COMPRESSION = 1
+"""gzip level: 1 compresses a kept cycle (1250 rows) in 5 ms, level 9 (gzip's default) in
+44 ms for a file 6 % smaller; at 9 the compression was a third of a keep-all study's wall
+time (``tests/benchmarks/bench_rundata_write.py``)."""
 
 def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | None,
            also: Sequence[str] = ()) -> tuple[list[str], np.ndarray]:
@@ -69,6 +73,7 @@ def write(path: Path, time: np.ndarray, names: Sequence[str], data: np.ndarray) 
                header=",".join(["time", *names]), comments="")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as f:
+    with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", compresslevel=COMPRESSION,
+                                                mtime=0) as f:
         f.write(text.getvalue().encode())
     os.replace(tmp, path)
