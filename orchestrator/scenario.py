@@ -224,6 +224,17 @@ def resolve_scenario(name_or_path: str | Path) -> Path:
     return builtin_scenarios().get(str(name_or_path), path)
 
 
+def scenario_reference(path: str | Path) -> str:
+    """How a study records the scenario it flew: a built-in scenario by its name, the same on
+    every machine and install (``load_scenario`` reads it back); any other file by its
+    absolute path."""
+    resolved = resolve_scenario(path).resolve()
+    for name, file in builtin_scenarios().items():
+        if file.resolve() == resolved:
+            return name
+    return str(resolved)
+
+
 def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
     """Read, override and validate a scenario file; raise :class:`ScenarioError`.
 

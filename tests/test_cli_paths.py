@@ -97,6 +97,8 @@ def test_an_awe_study_keeping_csvs_is_worker_count_independent_and_resumes(
         return out
 
     one, two = study("one", 1), study("two", 2)
+    settings = json.loads((one / "settings.json").read_text())
+    assert settings["problem"]["file"] == "default"  # a built-in scenario, by its name
     reference = _records(one)
     assert len(reference) == 19  # 10 at level 0, one chain of 9
     assert [(r["id"], r["g"], r["status"]) for r in _records(two)] == \
@@ -111,7 +113,11 @@ def test_an_awe_study_keeping_csvs_is_worker_count_independent_and_resumes(
     for line in lines[12:]:
         (cut / json.loads(line)["csv"]).unlink()
     (cut / "summary.json").unlink()
+    # made before built-ins were recorded by name: the absolute path of the same file, kept
+    settings["problem"]["file"] = str(builtin_scenarios()["default"].resolve())
+    (cut / "settings.json").write_text(json.dumps(settings))
     study("cut", 2, "--resume")
+    assert json.loads((cut / "settings.json").read_text()) == settings
     assert [(r["id"], r["g"]) for r in _records(cut)] == [(r["id"], r["g"]) for r in reference]
     assert all(_kept(cut, r) == _kept(one, r) for r in reference)
     summary = json.loads((cut / "summary.json").read_text())

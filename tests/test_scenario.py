@@ -9,7 +9,13 @@ import pytest
 from kiteguard.analysis.cli import main
 from kiteguard.orchestrator.errors import ScenarioError
 from kiteguard.orchestrator.interface import check_scenario, resolve
-from kiteguard.orchestrator.scenario import apply_overrides, load_scenario, schema
+from kiteguard.orchestrator.scenario import (
+    apply_overrides,
+    builtin_scenarios,
+    load_scenario,
+    scenario_reference,
+    schema,
+)
 
 BASE = """
 stop_time: 1.0
@@ -128,3 +134,14 @@ def test_check_command_accepts_the_default_scenario(fmu_dir, capsys) -> None:
 def test_not_a_mapping_or_not_yaml(write_scenario, fmu_dir, text: str) -> None:
     [problem] = problems_of(write_scenario(text), fmu_dir)
     assert "scenario.yaml" in problem
+
+
+def test_a_study_records_a_builtin_scenario_by_name(tmp_path: Path) -> None:
+    """By name or by its file, a built-in scenario is recorded by name (the same on every
+    machine) and read back; any other file by its absolute path, a copy of a built-in too."""
+    paper = builtin_scenarios()["paper"]
+    assert scenario_reference("paper") == scenario_reference(paper) == "paper"
+    assert load_scenario(scenario_reference(paper)).stop_time == load_scenario(paper).stop_time
+    copy = tmp_path / "paper.yaml"
+    copy.write_text(paper.read_text())
+    assert scenario_reference(copy) == str(copy.resolve())

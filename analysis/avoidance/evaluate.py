@@ -271,6 +271,8 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
     ``out/detection.json`` (one row per predictor, "none" first) and ``out/detection.md``;
     returns the rows.
     """
+    from kiteguard.orchestrator.scenario import scenario_reference
+
     from ..runs.executors import AWEModel
 
     study, out = Path(study), Path(out)
@@ -340,7 +342,7 @@ def evaluate(study: str | Path, out: str | Path, predictors: Sequence[str],
         row["overrides"] = [relative_model(o, out) for o in p.overrides]
     (out / "detection.md").write_text(markdown(rows))  # detection.json last: the done marker
     write_json(layout.detection, {
-        "test_study": relative_path(study, out), "scenario": scenario,
+        "test_study": relative_path(study, out), "scenario": scenario_reference(scenario),
         "overrides": list(overrides),
         "upset": upset.to_json(), "threshold": threshold, "p_f_test_study": summary["p_f"],
         "fp_seeds": fp_seeds, "first_seed": first_seed, "force_set_traction": f_trac,

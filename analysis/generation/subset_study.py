@@ -33,6 +33,7 @@ passes ``max_error_fraction`` says so on stderr and in ``summary.json``.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -174,6 +175,22 @@ def run_study(out: Path, limit_state: Evaluator, dimension: int, threshold: floa
     return result, summary
 
 
+def _recorded_file(path: str | Path, out: Path, resume: bool) -> str:
+    """The scenario as the study records it (:func:`scenario_reference`). A study made before
+    built-in scenarios were recorded by name holds the absolute path of the same file: it
+    keeps it, so that it still resumes."""
+    from kiteguard.orchestrator.scenario import resolve_scenario, scenario_reference
+
+    reference = scenario_reference(path)
+    stored = StudyLayout(out).settings
+    if resume and stored.is_file():
+        old = (json.loads(stored.read_text()).get("problem") or {}).get("file")
+        if old and Path(old).is_file() and Path(old).resolve() == \
+                resolve_scenario(reference).resolve():
+            return str(old)
+    return reference
+
+
 SETTINGS_KEYS = ("n_per_level", "p_s", "seed", "max_levels", "adapt_every", "proposal")
 
 
@@ -238,7 +255,7 @@ def run_file(path: Path, out: Path, options: ExecutionOptions = DEFAULT_EXECUTIO
                          execution=options.execution)
         model.check()
         dimension = model.dimension
-        problem = {"kind": "scenario", "file": str(Path(path).resolve()),
+        problem = {"kind": "scenario", "file": _recorded_file(path, out, options.resume),
                    "overrides": list(overrides or ()), "signal": upset.signal,
                    "upset": upset.to_json(),
                    "theta_layout": "theta = u.reshape(-1, 3)", "keep_csv": keep_csv,
