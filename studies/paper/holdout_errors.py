@@ -6,8 +6,9 @@ whole, seed 0), scores its windows with the committed model and checks the confu
 matrix against ``model/train.json``. Then it counts every false alarm by where its
 window lies: in a rupture run k windows (k x Delta T_s) before the upset window, or in
 a run without a rupture (then with that run's peak F_t and the window's end relative to
-the peak); the MCC the hold-out would have without the windows just before an upset; and
-how close to the rating the hold-out's runs without a rupture came.
+the peak); the MCC the hold-out would have without the windows just before an upset, and
+without the runs that came within 5 % (2.5 %) of the rating but did not rupture (the near
+misses); and how close to the rating the hold-out's runs without a rupture came.
 
 Usage: python studies/paper/holdout_errors.py RAW_STUDY_DIR  (writes holdout_errors.json
 beside this file and prints the table).
@@ -81,6 +82,10 @@ def main(raw: Path) -> dict:
     non_rupture = np.unique(run[test][~rup_t])
     peaks = np.array([read_csv(paths[r])[seg.upset.signal].max() for r in non_rupture])
     pred_label = np.where(upset_pred, -1, 1)
+
+    def mcc_without_runs_above(peak: float) -> float:
+        near = np.isin(run[test], non_rupture[peaks >= peak])
+        return float(matthews_corrcoef(y_test[~near], pred_label[~near]))
     out = {
         "command": "python studies/paper/holdout_errors.py RAW_STUDY_DIR",
         "holdout_confusion": confusion,
@@ -93,6 +98,8 @@ def main(raw: Path) -> dict:
         "holdout_mcc_without_k1_of_rupture_runs": float(
             matthews_corrcoef(y_test[keep], pred_label[keep])),
         "n_k1_windows_of_rupture_runs": int(np.sum(~keep)),
+        "holdout_mcc_without_near_miss_runs": {
+            f"peak >= {lim} N": mcc_without_runs_above(lim) for lim in (1900, 1950)},
         "false_alarm_windows": fp_runs,
         "holdout_runs_without_rupture_by_peak_N": {
             f">= {lim}": int(np.sum(peaks >= lim)) for lim in (1500, 1800, 1900, 1950)},
