@@ -36,9 +36,10 @@ KEPT_SIGNALS: tuple[str, ...] = (
 
 DIGITS = 9  # significant digits: far below the models' accuracy, a third smaller than 17
 COMPRESSION = 1
-"""gzip level: 1 compresses a kept cycle (1250 rows) in 5 ms, level 9 (gzip's default) in
-44 ms for a file 6 % smaller; at 9 the compression was a third of a keep-all study's wall
-time (``tests/benchmarks/bench_rundata_write.py``)."""
+"""gzip level: 1 compresses a kept paper cycle (1230 rows) in 3.5 ms, level 9 (gzip's
+default) in 22 ms for a file 6 % smaller; at 9 the compression was a third of a keep-all
+study's wall time (``tests/benchmarks/bench_rundata_write.py``)."""
+
 
 def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | None,
            also: Sequence[str] = ()) -> tuple[list[str], np.ndarray]:

@@ -3,6 +3,7 @@
 # 1 000 000 ..). Usage: run.sh [PART FIRST_SEED CYCLES]; the parts made so far:
 #   bash run.sh                              # evaluate:  5e4 cycles, seeds 1 020 000 ..
 #   bash run.sh evaluate2 1070000 100000     # evaluate2: 1e5 cycles, seeds 1 070 000 ..
+#   bash run.sh evaluate3 1170000 50000      # evaluate3: 5e4 cycles, seeds 1 170 000 ..
 # The misses journals are the study's own (same settings, so --resume keeps them): they are
 # copied in first, and only the nominal cycles fly.
 set -e
@@ -18,5 +19,6 @@ done
 date -u +"start %FT%TZ"
 /usr/bin/time -v kiteguard evaluate $S/test_ss --out $E --predictor threshold:0.08 \
     --predictor threshold:0.1 --predictor threshold:0.12 --predictor threshold:0.14 \
-    --predictor threshold:0.16 --fp-seeds $CYCLES --first-seed $FIRST --workers 2 --resume
-echo "rc $?"; date -u +"end %FT%TZ"
+    --predictor threshold:0.16 --fp-seeds $CYCLES --first-seed $FIRST --workers 2 --resume \
+    || rc=$?
+echo "rc ${rc:-0}"; date -u +"end %FT%TZ"
