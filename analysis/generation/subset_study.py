@@ -179,14 +179,13 @@ def _recorded_file(path: str | Path, out: Path, resume: bool) -> str:
     """The scenario as the study records it (:func:`scenario_reference`). A study made before
     built-in scenarios were recorded by name holds the absolute path of the same file: it
     keeps it, so that it still resumes."""
-    from kiteguard.orchestrator.scenario import resolve_scenario, scenario_reference
+    from kiteguard.orchestrator.scenario import scenario_reference
 
     reference = scenario_reference(path)
     stored = StudyLayout(out).settings
     if resume and stored.is_file():
         old = (json.loads(stored.read_text()).get("problem") or {}).get("file")
-        if old and Path(old).is_file() and Path(old).resolve() == \
-                resolve_scenario(reference).resolve():
+        if old and Path(old).is_file() and scenario_reference(old) == reference:
             return str(old)
     return reference
 
