@@ -66,15 +66,20 @@ def select(columns: Sequence[str], data: np.ndarray, signals: Sequence[str] | No
     return names, (np.column_stack(parts) if parts else np.zeros((len(data), 0)))
 
 
-def write(path: Path, time: np.ndarray, names: Sequence[str], data: np.ndarray) -> None:
-    """Write ``time`` and the columns as ``path`` (a ``.csv.gz``), atomically."""
-    text = io.StringIO()
-    np.savetxt(text, np.column_stack([time, data]) if len(time) else
+def text(time: np.ndarray, names: Sequence[str], data: np.ndarray) -> bytes:
+    """``time`` and the columns as CSV text with a header row, :data:`DIGITS` digits."""
+    out = io.StringIO()
+    np.savetxt(out, np.column_stack([time, data]) if len(time) else
                np.zeros((0, len(names) + 1)), delimiter=",", fmt=f"%.{DIGITS}g",
                header=",".join(["time", *names]), comments="")
+    return out.getvalue().encode()
+
+
+def write(path: Path, time: np.ndarray, names: Sequence[str], data: np.ndarray) -> None:
+    """Write ``time`` and the columns as ``path`` (a ``.csv.gz``), atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", compresslevel=COMPRESSION,
                                                 mtime=0) as f:
-        f.write(text.getvalue().encode())
+        f.write(text(time, names, data))
     os.replace(tmp, path)

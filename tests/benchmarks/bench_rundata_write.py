@@ -12,12 +12,9 @@ from __future__ import annotations
 
 import argparse
 import gzip
-import io
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 from kiteguard.analysis.awe import awe_observers
 from kiteguard.analysis.runs import rundata
@@ -41,15 +38,12 @@ def main() -> None:
     result = System(load_scenario("paper"), execution="in_process",
                     observers=awe_observers()).run(seed=1)
     names, data = rundata.select(result.columns, result.data, None)
-    table = np.column_stack([result.time, data])
 
     def text() -> bytes:
-        out = io.StringIO()
-        np.savetxt(out, table, delimiter=",", fmt=f"%.{rundata.DIGITS}g")
-        return out.getvalue().encode()
+        return rundata.text(result.time, names, data)
 
     raw = text()
-    print(f"{table.shape[0]} rows x {table.shape[1]} columns, {len(raw) / 1e3:.0f} kB of text; "
+    print(f"{len(result.time)} rows x {len(names) + 1} columns, {len(raw) / 1e3:.0f} kB of text; "
           f"formatting {_best(args.repeats, text) * 1e3:.1f} ms")
     for level in (9, 6, 4, 1):
         seconds = _best(args.repeats, lambda level=level: gzip.compress(raw, compresslevel=level,
