@@ -27,7 +27,7 @@ from .generation.subset import (
     PROPOSALS,
     TooManyErrors,
 )
-from .prediction import N_COMPONENTS
+from .prediction import CV_READINGS, N_COMPONENTS
 from .runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from .runs.executors import KEEP_CSV
 from .runs.rundata import KEPT_SIGNALS
@@ -423,6 +423,11 @@ def _parser() -> argparse.ArgumentParser:
                         "fit needs about 24 B per balanced vector and component)")
     p.add_argument("--jobs", type=int, default=2,
                    help="threads for the feature selection (default 2)")
+    p.add_argument("--selection-cv", choices=CV_READINGS, default="real",
+                   help="what the selection's 10 CV folds score: real (default): the real "
+                        "windows of each test fold, SMOTE on the training folds only, runs "
+                        "kept whole; balanced: the paper's text, folds of the SMOTE-balanced "
+                        "set, synthetic windows scored too")
     p.add_argument("--window", type=float, default=None, help="window length in s (default 5)")
     p.add_argument("--window-shift", type=float, default=None,
                    help="shift Delta T_s between windows in s (default 0.2; the paper's 7.1e5 "
@@ -513,7 +518,7 @@ def _train(args: argparse.Namespace) -> int:
           f"{seg.window:g} s every {seg.window_shift:g} s, reaction shift "
           f"{seg.reaction_shift:g} s")
     result = train_study([args.study_dir], args.out, seg, n_components=args.components,
-                         n_jobs=args.jobs, progress=True)
+                         n_jobs=args.jobs, selection_cv=args.selection_cv, progress=True)
     training = result.model.header["training"]
     counts = training["n_windows"]
     print(f"windows: {counts['upset']} upset, {counts['nominal']} nominal "

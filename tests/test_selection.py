@@ -136,6 +136,38 @@ def test_smote_sees_only_training_folds_once() -> None:
         np.testing.assert_array_equal(seen, StandardScaler().fit_transform(X[train]))
 
 
+def test_balanced_reading_smotes_all_rows_once_and_folds_the_balanced_set() -> None:
+    X, y, names = benchmark(n=800)
+    RecordingSMOTE.seen.clear()
+    sel.forward_select(X, y, names, sampler=RecordingSMOTE(random_state=0), seed=2,
+                       max_features=2, cv="balanced")
+    assert len(RecordingSMOTE.seen) == 1  # all rows, before any split
+    np.testing.assert_array_equal(RecordingSMOTE.seen[0], StandardScaler().fit_transform(X))
+    x_bal, y_bal = sel.balanced_set(X, y, sel.MahalanobisSMOTE(random_state=0, ridge=1e-9))
+    np.testing.assert_array_equal(x_bal[:len(X)], X)  # real rows first, unchanged
+    np.testing.assert_array_equal(y_bal[:len(y)], y)
+    assert np.count_nonzero(y_bal == -1) == np.count_nonzero(y_bal == 1) == np.sum(y == 1)
+    synthetic = x_bal[len(X):]  # interpolated between minority rows, in X's units
+    minority = X[y == -1]
+    assert np.all(synthetic >= minority.min(axis=0) - 1e-9)
+    assert np.all(synthetic <= minority.max(axis=0) + 1e-9)
+
+
+def test_balanced_reading_scores_above_the_real_one_where_classes_overlap() -> None:
+    """The paper's reading validates on balanced folds: the same rare-class errors weigh less
+    against as many positives as negatives, so its MCC is the higher one."""
+    rng = np.random.default_rng(4)
+    X = rng.normal(size=(3000, 4))
+    y = np.where(X[:, 0] + 0.4 * rng.normal(size=3000) > 1.8, -1, 1)  # noisy labels
+    names = [f"f{i}" for i in range(4)]
+    real = sel.forward_select(X, y, names, seed=3, max_features=1)
+    balanced = sel.forward_select(X, y, names, seed=3, max_features=1, cv="balanced")
+    assert real.names == balanced.names == ["f0"]
+    assert balanced.history[0].mcc > real.history[0].mcc + 0.1
+    with pytest.raises(ValueError, match="cv 'paper' is not one of real, balanced"):
+        sel.forward_select(X, y, names, cv="paper")
+
+
 def test_grouped_splits_keep_runs_together() -> None:
     X, y, _ = benchmark(n=1000)
     groups = np.arange(len(y)) // 5

@@ -99,6 +99,7 @@ def test_model_file_header(trained: tr.TrainResult) -> None:
     assert training["n_synthetic"] > 0
     mccs = [s["mcc"] for s in training["selection"]["history"]]
     assert mccs == [s.mcc for s in trained.selection.history]
+    assert training["selection"]["cv"] == "real"
     assert trained.selection.names[0].startswith("F_t.")
 
 
@@ -358,10 +359,11 @@ def test_the_train_command_prints_what_training_returned(
     out = tmp_path / "model"
     capsys.readouterr()
     assert main(["train", str(runs), "--out", str(out), "--window-shift", "1.0",
-                 "--components", "100", "--jobs", "1"]) == 0
+                 "--components", "100", "--jobs", "1", "--selection-cv", "balanced"]) == 0
     printed = capsys.readouterr().out.splitlines()
     model = tr.load_model(out / tr.MODEL_FILE)
     features = [line.split()[1] for line in printed if " CV MCC " in line]
     assert printed[1] == "windows: 12 upset, 96 nominal from 24 runs"
     assert features and features == model.features
+    assert model.header["training"]["selection"]["cv"] == "balanced"
     assert f"model: {out / tr.MODEL_FILE}" in printed

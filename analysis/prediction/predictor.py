@@ -104,8 +104,10 @@ class ForwardSelector(SelectorMixin, BaseEstimator):
     """Greedy forward selection by CV mean MCC (:func:`~.selection.forward_select`).
 
     ``fit(X, y, groups=None)``: ``groups`` (the run of each row) keeps runs whole in
-    the selection's folds. ``transform`` returns the selected columns in the order
-    they were added (most significant first), not in column order as
+    the selection's folds. ``cv``: what the folds score, the real windows or the
+    SMOTE-balanced set as the paper's text reads (``CV_READINGS``). ``transform``
+    returns the selected columns in the order they were added (most significant
+    first), not in column order as
     ``SelectorMixin`` would: that order is the model file's. ``names``: the
     columns' names (default x0, x1, ...). ``selection_``: the
     :class:`~.selection.Selection` with its history; ``fit_time_s_``: seconds.
@@ -113,7 +115,8 @@ class ForwardSelector(SelectorMixin, BaseEstimator):
 
     def __init__(self, names: Sequence[str] | None = None, n_splits: int = 10,
                  rel_tol: float = 1e-4, max_features: int | None = None, alpha: float = 1.0,
-                 seed: int = 0, n_jobs: int | None = None, verbose: bool = False) -> None:
+                 seed: int = 0, n_jobs: int | None = None, cv: str = "real",
+                 verbose: bool = False) -> None:
         self.names = names
         self.n_splits = n_splits
         self.rel_tol = rel_tol
@@ -121,6 +124,7 @@ class ForwardSelector(SelectorMixin, BaseEstimator):
         self.alpha = alpha
         self.seed = seed
         self.n_jobs = n_jobs
+        self.cv = cv
         self.verbose = verbose
 
     def fit(self, X: Any, y: Any, groups: Any = None) -> ForwardSelector:
@@ -132,7 +136,7 @@ class ForwardSelector(SelectorMixin, BaseEstimator):
             X, np.asarray(y), names, alpha=self.alpha, n_splits=self.n_splits,
             rel_tol=self.rel_tol, max_features=self.max_features, seed=self.seed,
             groups=None if groups is None else np.asarray(groups), n_jobs=self.n_jobs,
-            verbose=self.verbose)
+            cv=self.cv, verbose=self.verbose)
         self.n_features_in_ = X.shape[1]
         self.fit_time_s_ = time.perf_counter() - t0
         return self
@@ -251,18 +255,18 @@ def make_predictor(signals: Sequence[str], sample_rate: float, *,
                    taus: Sequence[int] = DEFAULT_TAUS, f_high: float = DEFAULT_F_HIGH,
                    n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
                    n_components: int = N_COMPONENTS, gamma: float | None = None, C: float = 1.0,
-                   seed: int = 0, n_jobs: int | None = None, verbose: bool = False
-                   ) -> Pipeline:
+                   seed: int = 0, n_jobs: int | None = None, selection_cv: str = "real",
+                   verbose: bool = False) -> Pipeline:
     """The unfitted predictor: features -> forward selection -> SVM with its MCC cut.
 
     ``seed`` drives the selection's folds and SMOTE, the final SMOTE and Nystroem;
-    ``verbose`` shows the selection's progress.
+    ``selection_cv`` is the selection's ``cv`` reading; ``verbose`` shows its progress.
     """
     return Pipeline([
         ("features", WindowFeatures(list(signals), sample_rate, list(taus), f_high)),
         ("select", ForwardSelector(feature_names(list(signals), taus, f_high), n_splits=n_splits,
                                    rel_tol=rel_tol, max_features=max_features, seed=seed,
-                                   n_jobs=n_jobs, verbose=verbose)),
+                                   n_jobs=n_jobs, cv=selection_cv, verbose=verbose)),
         ("svm", BestMccCut(NystroemSVM(n_components=n_components, gamma=gamma, C=C,
                                        random_state=seed))),
     ])

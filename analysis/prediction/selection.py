@@ -10,8 +10,13 @@
 - :func:`forward_select`: greedy forward selection, stratified 10-fold CV,
   mean Matthews correlation coefficient, stop when the relative MCC gain of
   the best candidate is below 1e-4 (paper; Fulcher 2014).
-  Candidates are scored by the fast linear surrogate of :mod:`.surrogate`
-  on folds SMOTE-balanced once; SMOTE only ever sees training rows.
+  Candidates are scored by the fast linear surrogate of :mod:`.surrogate`.
+  Two readings of the CV (:data:`CV_READINGS`): ``real`` (default) balances
+  each training fold by SMOTE and scores on the fold's real windows, runs kept
+  whole, so SMOTE only ever sees training rows; ``balanced`` is the paper's
+  text ("based on the balanced training set ... 10-fold cross-validation"):
+  SMOTE balances all windows once and the folds split the balanced set, so
+  synthetic windows are scored too, beside the real ones they were made from.
 - :func:`rbf_pipeline`: an RBF SVM for the ~1e6 balanced windows, where exact
   ``SVC`` (n^2 or worse) is impractical: a Nystroem map of the Gaussian
   kernel plus ``LinearSVC``. Below a few 1e4 samples exact ``SVC`` is faster.
@@ -23,17 +28,19 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from imblearn import FunctionSampler
 from imblearn.over_sampling import SMOTE
 from imblearn.pipeline import Pipeline
 from joblib import Parallel, delayed
 from scipy.linalg import solve_triangular
+from sklearn.base import clone
 from sklearn.kernel_approximation import Nystroem
 from sklearn.metrics import make_scorer, matthews_corrcoef
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, cross_val_score
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import LinearSVC
 
-from . import N_COMPONENTS
+from . import CV_READINGS, N_COMPONENTS
 from .surrogate import balance_fold, cv_candidate_mcc
 
 MCC = make_scorer(matthews_corrcoef)
@@ -148,6 +155,18 @@ def cv_mcc(make_pipeline: Callable[[], Pipeline], X: np.ndarray, y: np.ndarray,
                                          n_jobs=n_jobs)))
 
 
+def balanced_set(X: np.ndarray, y: np.ndarray, sampler: SMOTE) -> tuple[np.ndarray, np.ndarray]:
+    """All rows and ``sampler``'s synthetic ones (``cv="balanced"``), in ``X``'s units.
+
+    The sampler sees standardised columns, as in each fold of the ``real`` reading
+    (:func:`~.surrogate.balance_fold`); real rows come first, unchanged.
+    """
+    scaler = StandardScaler().fit(X)
+    x_bal, y_bal = clone(sampler).fit_resample(scaler.transform(X), y)
+    synthetic = scaler.inverse_transform(x_bal[len(X):])
+    return np.concatenate([X, synthetic]), np.asarray(y_bal)
+
+
 def relative_gain(prev: float, new: float) -> float:
     """(new - prev) / |prev|, the stop criterion's gain; the plain difference when prev is 0."""
     return (new - prev) / abs(prev) if prev != 0 else new - prev
@@ -157,24 +176,32 @@ def forward_select(X: np.ndarray, y: np.ndarray, names: Sequence[str], *,
                    sampler: SMOTE | None = None, alpha: float = 1.0, n_splits: int = 10,
                    rel_tol: float = 1e-4, max_features: int | None = None, seed: int = 0,
                    groups: np.ndarray | None = None, n_jobs: int | None = None,
-                   verbose: bool = False) -> Selection:
+                   cv: str = "real", verbose: bool = False) -> Selection:
     """Greedy forward selection by CV mean MCC with the paper's relative-gain stop.
 
     Each step tries every remaining feature added to the selected ones and
     keeps the best; it stops before adding a feature whose relative gain
     (m_k - m_{k-1}) / |m_{k-1}| is below ``rel_tol``, or at ``max_features``.
     Candidates are scored by :mod:`.surrogate` (ridge direction, MCC-optimal
-    threshold) on folds balanced once by ``sampler`` (default:
-    :class:`MahalanobisSMOTE` with ``seed``); ``n_jobs`` threads balance the
+    threshold). ``cv`` "real": on folds whose training rows ``sampler`` (default:
+    :class:`MahalanobisSMOTE` with ``seed``) balances once, scored on the real
+    test rows; "balanced": ``sampler`` balances all rows once and plain stratified
+    folds split the balanced set (``groups`` ignored). ``n_jobs`` threads balance the
     folds and score the candidates. ``verbose`` shows a progress bar of each step's
     candidates on stderr.
     """
-    X = np.asfortranarray(X, dtype=float)  # contiguous columns: one is added per candidate
+    if cv not in CV_READINGS:
+        raise ValueError(f"cv {cv!r} is not one of {', '.join(CV_READINGS)}")
+    X = np.asarray(X, dtype=float)
     y = np.asarray(y)
     if X.shape[1] != len(names):
         raise ValueError(f"{X.shape[1]} columns but {len(names)} names")
     if sampler is None:
         sampler = MahalanobisSMOTE(random_state=seed, ridge=1e-9)
+    if cv == "balanced":
+        X, y = balanced_set(X, y, sampler)
+        sampler, groups = FunctionSampler(), None  # the folds are balanced already
+    X = np.asfortranarray(X)  # contiguous columns: one is added per candidate
     with Parallel(n_jobs=n_jobs, prefer="threads", return_as="generator") as parallel:
         folds = list(parallel(delayed(balance_fold)(X, y, train, test, sampler)
                               for train, test in cv_splits(y, n_splits, seed, groups)))

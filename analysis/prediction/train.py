@@ -108,7 +108,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
           n_splits: int = 10, rel_tol: float = 1e-4, max_features: int | None = None,
           n_components: int = N_COMPONENTS, gamma: float | None = None, C: float = 1.0,
           holdout_folds: int = 5, seed: int = 0, n_jobs: int | None = None,
-          memory_limit: float | None = None,
+          selection_cv: str = "real", memory_limit: float | None = None,
           metadata: Mapping[str, Any] | None = None, progress: bool = False) -> TrainResult:
     """Hold out 1 / ``holdout_folds`` of the windows, select features and fit on the rest.
 
@@ -117,7 +117,10 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     matrix and MCC. ``windows_by_signal``: signal -> (n_windows, window_len)
     at ``fs`` Hz; ``labels``: -1 upset, +1 nominal; ``groups``: run of each
     window (hold-out and CV folds keep runs whole). ``seed`` drives the
-    hold-out, the CV folds, SMOTE and Nystroem. ``metadata`` is stored in
+    hold-out, the CV folds, SMOTE and Nystroem. ``selection_cv``: what the
+    selection's folds score (``CV_READINGS``: the real windows, runs
+    whole, or the SMOTE-balanced set as the paper's text reads); the hold-out is
+    real windows either way. ``metadata`` is stored in
     the header's ``training`` entry. ``memory_limit``: bytes the final fit may
     use, checked before any work (None: the memory available now; math.inf:
     no check). ``progress`` shows the feature selection's progress bars.
@@ -139,7 +142,7 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
     predictor = make_predictor(signals, fs, taus=taus, f_high=f_high, n_splits=n_splits,
                                rel_tol=rel_tol, max_features=max_features,
                                n_components=n_components, gamma=gamma, C=C, seed=seed,
-                               n_jobs=n_jobs, verbose=progress)
+                               n_jobs=n_jobs, selection_cv=selection_cv, verbose=progress)
     t0 = time.perf_counter()
     predictor.fit(stack_windows(windows_by_signal, signals, fit_rows), y_fit,
                   select__groups=None if groups is None else np.asarray(groups)[fit_rows])
@@ -172,7 +175,8 @@ def train(windows_by_signal: Mapping[str, np.ndarray], labels: np.ndarray, fs: f
             "surrogate": "per fold, once: StandardScaler -> MahalanobisSMOTE (all candidate "
                          "features) -> StandardScaler; per candidate: ridge least-squares "
                          "direction (alpha 1), threshold of largest training-row MCC",
-            "n_splits": n_splits, "rel_tol": rel_tol, "max_features": max_features,
+            "cv": selection_cv, "n_splits": n_splits, "rel_tol": rel_tol,
+            "max_features": max_features,
             "history": [asdict(s) for s in selection.history],
             "rejected": None if selection.rejected is None else asdict(selection.rejected),
         },
