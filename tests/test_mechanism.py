@@ -24,6 +24,7 @@ from kiteguard.analysis.reports.mechanism import (
     lead_class,
     limit_states,
     limit_switches,
+    nominal_points,
     run_mechanism,
 )
 from kiteguard.analysis.runs import rundata
@@ -93,6 +94,25 @@ def test_a_hand_made_bang_bang_run_gives_its_known_row(tmp_path: Path) -> None:
     assert result["airspeed_alpha"]["separation"] is None  # no nominal run
     text = (study / "mechanism.md").read_text()
     assert "| 7 | 2100 | 7.7 | 6.7 | traction | 4.7 | 510 | 71 % | 3 | 2100 |" in text
+
+
+def test_nominal_samples_do_not_depend_on_the_journal_s_order(tmp_path: Path) -> None:
+    """Two workers append records in the order runs finish: the sample is drawn by id."""
+    study = _fake_study(tmp_path / "study", _hand_made(), 1900.0)
+    cols = _hand_made()
+    names = [k for k in cols if k != "time"]
+    records = []
+    for i in range(6):
+        data = np.column_stack([cols[k] + (i if k == AIRSPEED else 0.0) for k in names])
+        rundata.write(study / "csv" / f"run{i}.csv.gz", cols["time"], names, data)
+        records.append({"id": i, "status": "ok", "g": 1900.0, "level": 0,
+                        "csv": f"csv/run{i}.csv.gz"})
+    journal = study / "records.jsonl"
+    points = []
+    for order in (records, records[::-1]):
+        journal.write_text("".join(json.dumps(r) + "\n" for r in order))
+        points.append(nominal_points([study], n=3, seed=1))
+    assert points[0] == points[1] and len(points[0]["airspeed_m_s"]) == 3
 
 
 def test_a_run_without_kept_data_has_a_row_saying_so(tmp_path: Path) -> None:

@@ -387,12 +387,15 @@ def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None,
 def nominal_points(studies: Sequence[Path], n: int = N_NOMINAL, seed: int = 0
                    ) -> dict[str, Any]:
     """One random traction sample (airspeed, alpha) of each of up to ``n`` random nominal
-    runs (ok, g below the threshold, data kept) of ``studies``: seeded, so reproducible."""
+    runs (ok, g below the threshold, data kept) of ``studies``: seeded, and drawn from the
+    runs in the order of their ids, not of the journal (the order the workers finished
+    them in), so reproducible."""
     rng = np.random.default_rng(seed)
     pool = []
     for study in studies:
         _, threshold = study_threshold(study)
-        pool += [study / r["csv"] for r in _records(study) if r["status"] == OK
+        records = sorted(_records(study), key=lambda r: r["id"])
+        pool += [study / r["csv"] for r in records if r["status"] == OK
                  and r["g"] is not None and r["g"] < threshold and r.get("csv")
                  and (study / r["csv"]).is_file()]
     chosen = [pool[i] for i in sorted(rng.permutation(len(pool))[:n])]
