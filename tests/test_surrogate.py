@@ -66,6 +66,12 @@ def test_mcc_from_counts_equals_scikit_learn() -> None:
                                                                abs=1e-12)
 
 
+def test_mcc_of_counts_whose_product_overflows_int64() -> None:
+    tp, fn, fp, tn = (np.int64(c) for c in (58_000, 2_000, 3_000, 57_000))
+    expected = (58e3 * 57e3 - 3e3 * 2e3) / np.sqrt(61e3 * 60e3 * 60e3 * 59e3)
+    assert float(sur.mcc(tp, fn, fp, tn)) == pytest.approx(expected, rel=1e-12)
+
+
 def test_best_threshold_ends_and_degenerate_labels() -> None:
     scores = np.array([0.0, 1.0, 2.0, 3.0])
     assert sur.best_threshold(scores, np.array([False, False, True, True])) == 1.5

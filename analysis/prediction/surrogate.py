@@ -90,7 +90,12 @@ def balance_fold(X: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarr
 
 
 def mcc(tp: np.ndarray, fn: np.ndarray, fp: np.ndarray, tn: np.ndarray) -> np.ndarray:
-    """Matthews correlation coefficient from confusion counts; 0 where undefined (as sklearn)."""
+    """Matthews correlation coefficient from confusion counts; 0 where undefined (as sklearn).
+
+    In floats: the product of four counts overflows int64 from about 5.5e4 per
+    count, which the folds of a balanced paper-scale set exceed.
+    """
+    tp, fn, fp, tn = (np.asarray(c, dtype=float) for c in (tp, fn, fp, tn))
     num = tp * tn - fp * fn
     den = np.sqrt((tp + fp) * (tp + fn) * (tn + fp) * (tn + fn))
     return np.divide(num, den, out=np.zeros(np.shape(num)), where=den > 0)
