@@ -199,7 +199,7 @@ def _add_case_figure(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--predictor", required=True, metavar="SPEC",
                    help="none, threshold:Q, extrapolated:Q:T or svm:MODEL_DIR")
     p.add_argument("--id", type=int, default=None,
-                   help="record id of the rupture (default: the first rupture)")
+                   help="record id of the rupture (default: the rupture of lowest id)")
     p.add_argument("--out", type=Path, required=True, metavar="FIG.png", help="PNG file")
 
 

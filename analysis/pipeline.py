@@ -53,7 +53,7 @@ from kiteguard.orchestrator.upset import Upset
 from .awe import OMEGA_KEY, TETHER_RUPTURE
 from .runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from .runs.layout import POWER, SWEEP, StudyLayout, omega_folder
-from .runs.runner import StudyError, write_json
+from .runs.runner import StudyError, read_records, write_json
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "pipeline.schema.json"
 PAPER_SCALE = "paper"  # the sizes as written (the paper's), plus scales.paper
@@ -428,9 +428,10 @@ class Pipeline:
     def _avoided(self, slug: str, threshold: float) -> int | None:
         """Id of the first test rupture that ``slug`` avoided in the evaluation, if any."""
         evaluation = self.layout.evaluate
-        reproduced = {r["id"] for r in _records(evaluation.journal("none", "fn"))
+        reproduced = {r["id"] for r in read_records(evaluation.journal("none", "fn").root,
+                                                    missing_ok=True)
                       if r["status"] == "ok" and r["g"] is not None and r["g"] >= threshold}
-        for r in sorted(_records(evaluation.journal(slug, "fn")), key=lambda r: r["id"]):
+        for r in read_records(evaluation.journal(slug, "fn").root, missing_ok=True):
             if r["id"] in reproduced and r["status"] == "ok" and r["g"] < threshold:
                 return int(r["id"])
         return None
@@ -471,12 +472,6 @@ class Pipeline:
         omega = {} if stage.omega_0r is None else {"omega_0r": stage.omega_0r}
         return {"name": stage.name, "kind": stage.kind,
                 "folder": self.layout.relative(stage.folder), **omega, "status": "pending"}
-
-
-def _records(journal: StudyLayout) -> list[dict[str, Any]]:
-    path = journal.records
-    return ([json.loads(line) for line in path.read_text().splitlines()]
-            if path.is_file() else [])
 
 
 def run_pipeline(path: str | Path, out: str | Path, scale: str = PAPER_SCALE,

@@ -25,7 +25,7 @@ from kiteguard.analysis.prediction.train import result_csvs
 from kiteguard.analysis.runs import rundata
 from kiteguard.analysis.runs.executors import AWEModel, DaskExecutor, LocalExecutor
 from kiteguard.analysis.runs.outcomes import CRASH, ERROR, OK, TIMEOUT, Sample
-from kiteguard.analysis.runs.runner import Journal, run_ensemble
+from kiteguard.analysis.runs.runner import Journal, StudyError, read_records, run_ensemble
 from kiteguard.fmus.common.roles import load_role
 from kiteguard.orchestrator.scenario import builtin_scenarios
 
@@ -273,3 +273,24 @@ def test_an_mc_campaign_survives_random_sigkills(tmp_path: Path, fmu_dir: Path) 
     check = compare(tmp_path / "reference", tmp_path / "killed", "campaign.json")
     assert all(check.values()), check
     assert not wait_for_no_sandboxes(before)
+
+
+def test_a_study_s_records_read_by_id_as_the_journal_holds_them(tmp_path: Path) -> None:
+    """read_records: the journal's records by id (a resumed id's last line wins), a line cut
+    by a kill left out, the study left as it was; a folder without records is an error."""
+    journal = Journal(tmp_path, {"kind": "test"})
+    for key in (3, 1, 2, 1):
+        journal.append({"id": key, "g": float(10 * key + len(journal.done))})
+    journal.close()
+    with journal.layout.records.open("a") as f:
+        f.write('{"id": 4, "g"')  # a kill mid-line
+    text = journal.layout.records.read_bytes()
+    records = read_records(tmp_path)
+    assert journal.layout.records.read_bytes() == text  # a running study is not touched
+    assert [(r["id"], r["g"]) for r in records] == [(1, 13.0), (2, 22.0), (3, 30.0)]
+    resumed = Journal(tmp_path, {"kind": "test"}, resume=True)
+    resumed.close()
+    assert records == resumed.records()
+    with pytest.raises(StudyError, match="none: no records.jsonl"):
+        read_records(tmp_path / "none")
+    assert read_records(tmp_path / "none", missing_ok=True) == []

@@ -68,6 +68,7 @@ from ..runs.runner import (
     StudyError,
     error_report,
     fly,
+    read_records,
     write_json,
 )
 from . import FP_SEEDS, NOMINAL_FIRST_SEED
@@ -170,28 +171,24 @@ def test_summary(study: Path) -> dict[str, Any]:
 
 
 def test_ruptures(study: Path) -> tuple[dict[str, Any], list[tuple[int, np.ndarray]]]:
-    """The test study's summary and its ruptures: (id, u) of the ok records with g >= threshold."""
+    """The test study's summary and its ruptures: (id, u) of the ok records with g >= threshold,
+    by id."""
     layout = StudyLayout(study)
     summary = test_summary(study)
     threshold = float(summary["threshold"])
     ruptures = []
-    for r in _records(study):
+    for r in read_records(study):
         if r["status"] == OK and r["g"] is not None and r["g"] >= threshold:
             u = np.load(layout.theta(r["batch"]))[r["row"]]
             ruptures.append((int(r["id"]), u))
     return summary, ruptures
 
 
-def _records(study: Path) -> list[dict[str, Any]]:
-    """The records of a study's journal."""
-    return [json.loads(line) for line in StudyLayout(study).records.read_text().splitlines()]
-
-
 def non_rupture_peaks(study: Path) -> list[float | None]:
     """The watched F_t peaks of the test study's runs that ended ok below its threshold
     (None for a run recorded before kiteguard kept the peak)."""
     threshold = float(test_summary(study)["threshold"])
-    return [(r.get("run") or {}).get(WATCHED_FORCE_PEAK) for r in _records(study)
+    return [(r.get("run") or {}).get(WATCHED_FORCE_PEAK) for r in read_records(study)
             if r["status"] == OK and r["g"] is not None and r["g"] < threshold]
 
 
@@ -199,7 +196,7 @@ def first_level_q99(study: Path, force_set_traction: float) -> float | None:
     """The 0.99 quantile of g / F_set,traction over the study's first level (its plain
     Monte Carlo samples; g is the cycle's peak F_t), as a margin q: the paper's thresholds
     lie above it. None without ok runs."""
-    peaks = [r["g"] for r in _records(study) if r["level"] == 0 and r["status"] == OK
+    peaks = [r["g"] for r in read_records(study) if r["level"] == 0 and r["status"] == OK
              and r["g"] is not None]
     return float(np.quantile(peaks, 0.99)) / force_set_traction - 1.0 if peaks else None
 

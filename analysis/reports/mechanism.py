@@ -62,7 +62,7 @@ from ..prediction.segmentation import read_csv, study_upset
 from ..runs.execution import DEFAULT_EXECUTION, ExecutionOptions
 from ..runs.layout import StudyLayout, relative_path
 from ..runs.outcomes import OK
-from ..runs.runner import StudyError, write_json
+from ..runs.runner import StudyError, read_records, write_json
 
 FORCE = "tether_winch.force_kite"
 ACCEL = "tether_winch.winch_acceleration"
@@ -163,14 +163,6 @@ def measure(cols: Mapping[str, np.ndarray], upset: Upset) -> dict[str, Any] | No
 
 # ---- a study's records ---------------------------------------------------------------------
 
-def _records(folder: Path) -> list[dict[str, Any]]:
-    path = StudyLayout(folder).records
-    if not path.is_file():
-        raise StudyError(f"{folder}: no records.jsonl (not a study, or its raw data were not "
-                         "kept)")
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
 def study_threshold(folder: Path) -> tuple[Upset, float]:
     """The upset a study (subset simulation or campaign) counted and the g it was rated at."""
     upset = study_upset(folder)
@@ -182,8 +174,8 @@ def study_threshold(folder: Path) -> tuple[Upset, float]:
 def upset_records(folder: Path) -> list[dict[str, Any]]:
     """The study's upset runs: ok records with g at or above its threshold, by id."""
     _, threshold = study_threshold(folder)
-    return sorted((r for r in _records(folder) if r["status"] == OK and r["g"] is not None
-                   and r["g"] >= threshold), key=lambda r: int(r["id"]))
+    return [r for r in read_records(folder) if r["status"] == OK and r["g"] is not None
+            and r["g"] >= threshold]
 
 
 def _fly_missing(study: Path, out: Path, missing: Sequence[int], options: ExecutionOptions,
@@ -343,11 +335,11 @@ def lead_times(rows: Sequence[dict[str, Any]], evaluation: Path | None,
     for p in table["predictors"]:
         if p["predictor"] == "none":
             continue
-        journal = StudyLayout(evaluation).journal(Predictor(p["predictor"]).slug, "fn").records
-        if not journal.is_file():
+        journal = StudyLayout(evaluation).journal(Predictor(p["predictor"]).slug, "fn")
+        if not journal.records.is_file():
             absent.append(p["predictor"])
             continue
-        flights = {int(r["id"]): r for r in map(json.loads, journal.read_text().splitlines())}
+        flights = {int(r["id"]): r for r in read_records(journal.root)}
         per = []
         for key, t_u in sorted(upsets.items()):
             flight = flights.get(key)
@@ -394,8 +386,7 @@ def nominal_points(studies: Sequence[Path], n: int = N_NOMINAL, seed: int = 0
     pool = []
     for study in studies:
         _, threshold = study_threshold(study)
-        records = sorted(_records(study), key=lambda r: r["id"])
-        pool += [study / r["csv"] for r in records if r["status"] == OK
+        pool += [study / r["csv"] for r in read_records(study) if r["status"] == OK
                  and r["g"] is not None and r["g"] < threshold and r.get("csv")
                  and (study / r["csv"]).is_file()]
     chosen = [pool[i] for i in sorted(rng.permutation(len(pool))[:n])]

@@ -87,9 +87,7 @@ class Journal:
         if good < len(text):
             with records.open("r+b") as f:
                 f.truncate(good)
-        for line in text[:good].decode().splitlines():
-            rec = json.loads(line)
-            self.done[int(rec["id"])] = rec
+        self.done.update(_parse_records(text))
 
     def append(self, record: dict[str, Any]) -> None:
         """Log one finished evaluation (flushed at once)."""
@@ -104,6 +102,31 @@ class Journal:
 
     def close(self) -> None:
         self._log.close()
+
+
+def _parse_records(text: bytes) -> dict[int, dict[str, Any]]:
+    """The whole lines of a journal by id (a later line of an id replaces an earlier one,
+    as on resume); a last line cut by a kill is left out."""
+    done: dict[int, dict[str, Any]] = {}
+    for line in text[:text.rfind(b"\n") + 1].decode().splitlines():
+        if line.strip():
+            rec = json.loads(line)
+            done[int(rec["id"])] = rec
+    return done
+
+
+def read_records(folder: str | Path, missing_ok: bool = False) -> list[dict[str, Any]]:
+    """The records of the study in ``folder`` by id, as :meth:`Journal.records` gives them,
+    read without opening the study (it may be running). Without a ``records.jsonl``: ``[]``
+    if ``missing_ok``, else a :class:`StudyError`."""
+    path = StudyLayout(Path(folder)).records
+    if not path.is_file():
+        if missing_ok:
+            return []
+        raise StudyError(f"{folder}: no records.jsonl (not a study, or its raw data were not "
+                         "kept)")
+    done = _parse_records(path.read_bytes())
+    return [done[k] for k in sorted(done)]
 
 
 def outcome_record(outcome: Outcome) -> dict[str, Any]:
