@@ -145,6 +145,7 @@ def test_balanced_reading_smotes_all_rows_once_and_folds_the_balanced_set() -> N
     np.testing.assert_array_equal(RecordingSMOTE.seen[0], StandardScaler().fit_transform(X))
     x_bal, y_bal = sel.balanced_set(X, y, sel.MahalanobisSMOTE(random_state=0, ridge=1e-9))
     np.testing.assert_array_equal(x_bal[:len(X)], X)  # real rows first, unchanged
+    assert x_bal.flags.f_contiguous  # as the selection reads it: no second copy
     np.testing.assert_array_equal(y_bal[:len(y)], y)
     assert np.count_nonzero(y_bal == -1) == np.count_nonzero(y_bal == 1) == np.sum(y == 1)
     synthetic = x_bal[len(X):]  # interpolated between minority rows, in X's units

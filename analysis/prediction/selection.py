@@ -159,12 +159,15 @@ def balanced_set(X: np.ndarray, y: np.ndarray, sampler: SMOTE) -> tuple[np.ndarr
     """All rows and ``sampler``'s synthetic ones (``cv="balanced"``), in ``X``'s units.
 
     The sampler sees standardised columns, as in each fold of the ``real`` reading
-    (:func:`~.surrogate.balance_fold`); real rows come first, unchanged.
+    (:func:`~.surrogate.balance_fold`); real rows come first, unchanged. The rows come
+    in column order, as the selection reads them, so it needs no second copy.
     """
     scaler = StandardScaler().fit(X)
     x_bal, y_bal = clone(sampler).fit_resample(scaler.transform(X), y)
-    synthetic = scaler.inverse_transform(x_bal[len(X):])
-    return np.concatenate([X, synthetic]), np.asarray(y_bal)
+    rows = np.empty(x_bal.shape, order="F")
+    rows[:len(X)] = X
+    rows[len(X):] = scaler.inverse_transform(x_bal[len(X):])
+    return rows, np.asarray(y_bal)
 
 
 def relative_gain(prev: float, new: float) -> float:
