@@ -102,13 +102,18 @@ class Plan:
     dft_cos: np.ndarray
     dft_sin: np.ndarray
 
+    @property
+    def needs_rfft(self) -> bool:
+        """Whether a planned feature needs the spectrum and the kernel does not compute it."""
+        return self.spectral and self.dft_cos.shape[0] == 0
+
     def spectra(self, windows: np.ndarray) -> np.ndarray:
         """The rfft of each row of ``windows`` (n_rows, n) that the kernel needs from outside.
 
         Empty (n_rows, 0) when no planned feature needs the spectrum or the kernel
         computes it (windows up to ``DFT_MAX`` samples).
         """
-        if self.spectral and self.dft_cos.shape[0] == 0:
+        if self.needs_rfft:
             return np.fft.rfft(windows, axis=-1)
         return np.empty((*np.shape(windows)[:-1], 0), dtype=complex)
 

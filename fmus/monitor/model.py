@@ -149,6 +149,9 @@ class Monitor(Ports):
         self._plan = plan(svm.window_len, svm.sample_rate, svm.taus, svm.f_high,
                           sorted({b for names in wanted for b in names}, key=known.index))
         self._features = np.zeros(self._codes.shape)
+        # the kernel's spectra argument when it computes them itself: made once, not per sample
+        self._no_spectra = (None if self._plan.needs_rfft
+                            else self._plan.spectra(np.empty((len(self._signals), 0))))
         self._svm = svm
         # each sample is written at pos and pos + n, so the window is always the contiguous
         # view [start, start + n) of this double-length buffer (no copy per sample)
@@ -218,7 +221,8 @@ class Monitor(Ports):
         start = self._count % n  # oldest sample of the window
         window = self._buffer[:, start:start + n]
         p = self._plan
-        decision = window_decision(window, p.spectra(window), self._codes, p.taus,
+        spectra = p.spectra(window) if self._no_spectra is None else self._no_spectra
+        decision = window_decision(window, spectra, self._codes, p.taus,
                                    p.sample_rate, p.high, p.dft_cos, p.dft_sin, self._features,
                                    self._rows, self._cols, svm.mean, svm.scale,
                                    svm.components_t, svm.c2, svm.weights, svm.gamma,
