@@ -14,6 +14,7 @@ from synthetic import synthetic_windows  # noqa: E402
 
 from kiteguard.analysis.prediction import train as tr  # noqa: E402
 from kiteguard.analysis.prediction.predictor import stack_windows  # noqa: E402
+from kiteguard.fmus.monitor.model import Monitor  # noqa: E402
 from kiteguard.orchestrator.master import System  # noqa: E402
 from kiteguard.orchestrator.scenario import load_scenario  # noqa: E402
 
@@ -51,8 +52,8 @@ def test_svm_monitor_fmu_scores_the_run_as_the_offline_model(tmp_path: Path,
 @pytest.mark.parametrize("shadow", [False, True])
 def test_svm_monitor_steps_alike_with_and_without_compiled_steps(
         shadow: bool, tmp_path: Path, fmu_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """In process, the SVM's sample clock is compiled and its samples are Python's: the rows
-    are those of the all-Python steps, bit for bit."""
+    """In process, the SVM's samples are compiled (the first step is Python's): the rows are
+    those of the all-Python steps, bit for bit, and Python took only the first sample."""
     from kiteguard.fmus.common import compiled
 
     windows, labels = synthetic_windows(40, 400, seed=4, signals=tuple(COLUMNS))
@@ -60,11 +61,18 @@ def test_svm_monitor_steps_alike_with_and_without_compiled_steps(
                      n_components=50, seed=1).path
     overrides = ["stop_time=12.0", f"components.monitor.parameters.model_path={model}",
                  f"components.monitor.parameters.shadow={str(shadow).lower()}"]
-    runs = {}
+    python_samples = []
+    sample = Monitor._sample  # noqa: SLF001
+    monkeypatch.setattr(Monitor, "_sample",
+                        lambda self, svm: python_samples.append(1) or sample(self, svm))
+    runs, taken = {}, {}
     for switch in ("1", "0"):
         monkeypatch.setenv(compiled.SWITCH, switch)
+        python_samples.clear()
         runs[switch] = System(load_scenario("default", overrides), fmu_dir,
                               "in_process").run(seed=2)
+        taken[switch] = len(python_samples)
     assert runs["1"].summary["status"] == "ok", runs["1"].summary["error"]
     assert np.ptp(runs["1"].signal("monitor.upset_score")) > 0  # it scored
     assert np.array_equal(runs["1"].data, runs["0"].data)
+    assert taken == {"1": 1, "0": 121}  # the start's sample in Python, then 12 s at 10 Hz

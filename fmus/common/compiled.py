@@ -12,8 +12,9 @@ A model that offers ``compiled_step()`` hands the kernel instead
 
 so a step is a C call into machine code, with the same arithmetic bit for bit. The
 function returns :data:`OK`, :data:`PYTHON` to have this step taken by the Python ``step``
-instead (the SVM monitor's samples), a positive status of the model's own (its
-``failure(status)`` says what went wrong, in the words its ``step`` raises), or
+instead (the SVM monitor's first step and steps off its sample grid), a positive status of
+the model's own (its ``failure(status)`` says what went wrong, in the words its ``step``
+raises), or
 :data:`EXCEPTION` when the kernel raised (numba passes no message out of a ``cfunc``; with
 ``KITEGUARD_COMPILED_STEPS=0`` the master calls the Python ``step``, whose exception names
 it). The ``cfunc`` is compiled (or loaded from numba's cache) on first use only, so an FMU,

@@ -53,9 +53,11 @@ have alarmed (step C's shortcut: a predictor that changes nothing before its fir
 alarms in a flight iff its shadow's score turns positive in it).
 
 Both predictors' steps are numba kernels (cached on disk) on the role arrays;
-an SVM sample is two kernel calls (with numpy's rfft of the window between
-them for a selected spectral feature of a window longer than
-:data:`.features.DFT_MAX`).
+an SVM sample is two kernel calls, :func:`_take_sample` and :func:`_score` (with
+numpy's rfft of the window between them for a selected spectral feature of a window
+longer than :data:`.features.DFT_MAX`). In process the whole step is compiled but for
+the first step, a step off the sample grid (whose errors the Python step words) and
+that rfft.
 """
 
 from __future__ import annotations
@@ -85,7 +87,12 @@ _GRID_TOL = 1e-6  # a time is on the sample grid when |t f_s - round(t f_s)| is 
 IN_WIND, IN_DIRECTION, IN_FORCE, IN_FORCE_SET, IN_MODE = 0, 3, 5, 8, 9
 OUT_FLAG, OUT_SCORE = 0, 1
 MARGIN, REFERENCE, LEAD, BANDWIDTH, SHADOW = range(5)  # the settings array
-DUE, RATE = range(2)  # the SVM's sample clock: the step end (t + h) f_s from which to sample
+# The SVM's sample clock: the step end (t + h) f_s from which to sample, f_s, the grid index
+# of the newest sample (NaN before the first step) and the samples taken so far.
+DUE, RATE, LAST, COUNT = range(4)
+# The SVM's sizes and scalars, one float array for the compiled step (:func:`_svm_arrays`).
+(N_SIGNALS, WINDOW_LEN, N_CODES, N_TAUS, N_HIGH, DFT_ROWS, DFT_COLS, N_FEATURES,
+ N_COMPONENTS, SAMPLE_RATE, GAMMA, INTERCEPT, SHADOW_ON, NEEDS_RFFT) = range(14)
 
 
 class Monitor(Ports):
@@ -143,11 +150,12 @@ class Monitor(Ports):
         self._codes = np.full((len(self._signals), max(map(len, wanted))), -1, dtype=np.int64)
         for r, names in enumerate(wanted):
             self._codes[r, :len(names)] = [known.index(b) for b in names]
-        self._rows = np.array([self._signals.index(sig) for sig, _ in split])
+        self._rows = np.array([self._signals.index(sig) for sig, _ in split], dtype=np.int64)
         self._cols = np.array([wanted[self._signals.index(sig)].index(feat)
-                               for sig, feat in split])
+                               for sig, feat in split], dtype=np.int64)
         self._plan = plan(svm.window_len, svm.sample_rate, svm.taus, svm.f_high,
                           sorted({b for names in wanted for b in names}, key=known.index))
+        self._high = self._plan.high.astype(np.int64)  # int64: the compiled step's too
         self._features = np.zeros(self._codes.shape)
         # the kernel's spectra argument when it computes them itself: made once, not per sample
         self._no_spectra = (None if self._plan.needs_rfft
@@ -156,9 +164,7 @@ class Monitor(Ports):
         # each sample is written at pos and pos + n, so the window is always the contiguous
         # view [start, start + n) of this double-length buffer (no copy per sample)
         self._buffer = np.zeros((len(self._signals), 2 * svm.window_len))
-        self._count = 0  # samples taken so far
-        self._last: int | None = None  # grid index of the newest sample, None: start time
-        self._clock = np.array([-math.inf, svm.sample_rate])  # DUE: any step, before the first
+        self._clock = np.array([-math.inf, svm.sample_rate, math.nan, 0.0])  # due at any step
         self.upset_flag = False
         self.upset_score = 0.0
         self._sample(svm)
@@ -173,11 +179,30 @@ class Monitor(Ports):
 
     def compiled_step(self) -> tuple[int, list[np.ndarray]]:
         """:meth:`step` as a C function and its arrays (:mod:`..common.compiled`): the
-        threshold predictor's whole step; the SVM's sample clock, which hands a step that
-        ends on a sample instant to the Python step."""
+        threshold predictor's whole step; the SVM's samples on the grid, which hands the
+        first step, one off the grid and a window that needs numpy's rfft to the Python
+        step."""
         if self._svm is not None:
-            return _compiled_svm_clock(), [self._clock]
+            return _compiled_svm_step(), self._svm_arrays(self._svm)
         return _compiled_step(), [self.inputs, self.outputs, self._settings, self._rate]
+
+    def _svm_arrays(self, svm: SvmModel) -> list[np.ndarray]:
+        """The SVM step's arrays in the order of :func:`_svm_step_arrays`: integer ones as
+        float64 views of their bytes, sizes and scalars in one float array."""
+        p = self._plan
+        sizes = np.zeros(NEEDS_RFFT + 1)
+        sizes[[N_SIGNALS, N_CODES]] = self._codes.shape
+        sizes[[WINDOW_LEN, N_TAUS, N_HIGH]] = svm.window_len, len(p.taus), len(self._high)
+        sizes[[DFT_ROWS, DFT_COLS]] = p.dft_cos.shape
+        sizes[[N_FEATURES, N_COMPONENTS]] = svm.components_t.shape
+        sizes[[SAMPLE_RATE, GAMMA, INTERCEPT]] = p.sample_rate, svm.gamma, svm.intercept
+        sizes[[SHADOW_ON, NEEDS_RFFT]] = bool(self.shadow), p.needs_rfft
+        as_float = [a.view(np.float64) for a in (self._sources, self._codes, p.taus,
+                                                  self._high, self._rows, self._cols)]
+        return [self._clock, sizes, self.inputs, self.outputs, self._buffer, *as_float,
+                *(np.ascontiguousarray(a, dtype=float) for a in (
+                    p.dft_cos, p.dft_sin, self._features, svm.mean, svm.scale,
+                    svm.components_t, svm.c2, svm.weights))]
 
     def _silence(self) -> None:
         """In shadow mode, clear the flag the step may have raised (the score stays)."""
@@ -186,49 +211,39 @@ class Monitor(Ports):
 
     def _predict(self, t: float, h: float, svm: SvmModel) -> None:
         """Take the sample the step ends on, if any; refuse a step that skips one."""
-        rate = svm.sample_rate
-        if self._last is None:  # the initial sample belongs to the start time t
+        rate, clock = svm.sample_rate, self._clock
+        if math.isnan(clock[LAST]):  # the initial sample belongs to the start time t
             start = t * rate
-            self._sampled(round(start))
-            if abs(start - self._last) > _GRID_TOL:
+            _sampled(clock, round(start))
+            if abs(start - clock[LAST]) > _GRID_TOL:
                 raise ValueError(f"start time {t} s is not on the {rate:g} Hz sample grid")
+        last = int(clock[LAST])
         end = (t + h) * rate
         k = round(end)
         if abs(end - k) > _GRID_TOL:
-            if math.floor(end) > self._last:
+            if math.floor(end) > last:
                 raise ValueError(f"step {t} + {h} s skips the sample at "
-                                 f"{(self._last + 1) / rate} s ({rate:g} Hz)")
+                                 f"{(last + 1) / rate} s ({rate:g} Hz)")
             return
-        if k > self._last + 1:
-            raise ValueError(f"step {t} + {h} s skips the sample at {(self._last + 1) / rate} s "
+        if k > last + 1:
+            raise ValueError(f"step {t} + {h} s skips the sample at {(last + 1) / rate} s "
                              f"({rate:g} Hz): the communication step must divide 1 / f_s")
-        if k == self._last + 1:
-            self._sampled(k)
+        if k == last + 1:
+            _sampled(clock, k)
             self._sample(svm)
-
-    def _sampled(self, k: int) -> None:
-        """The newest sample is now grid index k: the clock falls due at the next one."""
-        self._last = k
-        self._clock[DUE] = k + 1 - _GRID_TOL
 
     def _sample(self, svm: SvmModel) -> None:
         """Push the current inputs into the ring buffer; score the window once it is full."""
         n = svm.window_len
-        _push(self.inputs, self._buffer, self._count % n, self._sources)
-        self._count += 1
-        if self._count < n:
+        if not _take_sample(self.inputs, self._buffer, self._sources, self._clock):
             return
-        start = self._count % n  # oldest sample of the window
+        start = int(self._clock[COUNT]) % n  # oldest sample of the window
         window = self._buffer[:, start:start + n]
         p = self._plan
         spectra = p.spectra(window) if self._no_spectra is None else self._no_spectra
-        decision = window_decision(window, spectra, self._codes, p.taus,
-                                   p.sample_rate, p.high, p.dft_cos, p.dft_sin, self._features,
-                                   self._rows, self._cols, svm.mean, svm.scale,
-                                   svm.components_t, svm.c2, svm.weights, svm.gamma,
-                                   svm.intercept)
-        self.upset_score = -decision
-        self.upset_flag = self.upset_score > 0.0
+        _score(window, spectra, self._codes, p.taus, p.sample_rate, self._high, p.dft_cos,
+               p.dft_sin, self._features, self._rows, self._cols, svm.mean, svm.scale,
+               svm.components_t, svm.c2, svm.weights, svm.gamma, svm.intercept, self.outputs)
 
 
 @njit(cache=True)
@@ -278,14 +293,77 @@ def _step_arrays(t: float, h: float, arrays: Any) -> int:
 _compiled_step = compiled(_step_arrays)
 
 
-def _svm_clock_arrays(t: float, h: float, arrays: Any) -> int:
-    """The SVM's step on its sample clock: nothing to do before the next sample instant
-    (the outputs hold), else the Python step's (compiled step)."""
-    clock = carray(arrays[0], RATE + 1)
-    return PYTHON if (t + h) * clock[RATE] >= clock[DUE] else OK
+@njit(cache=True)
+def _sampled(clock: np.ndarray, k: int) -> None:
+    """The newest sample is now grid index k: the clock falls due at the next one."""
+    clock[LAST] = k
+    clock[DUE] = k + 1 - _GRID_TOL
 
 
-_compiled_svm_clock = compiled(_svm_clock_arrays)
+@njit(cache=True)
+def _take_sample(inputs: np.ndarray, buffer: np.ndarray, sources: np.ndarray,
+                 clock: np.ndarray) -> bool:
+    """Push one sample into the ring buffer; whether its window is full."""
+    n = buffer.shape[1] // 2
+    count = int(clock[COUNT])
+    _push(inputs, buffer, count % n, sources)
+    clock[COUNT] = count + 1
+    return count + 1 >= n
+
+
+@njit(cache=True)
+def _score(window: np.ndarray, spectra: np.ndarray, codes: np.ndarray, taus: np.ndarray,
+           sample_rate: float, high: np.ndarray, dft_cos: np.ndarray, dft_sin: np.ndarray,
+           features: np.ndarray, rows: np.ndarray, cols: np.ndarray, mean: np.ndarray,
+           scale: np.ndarray, components_t: np.ndarray, c2: np.ndarray, weights: np.ndarray,
+           gamma: float, intercept: float, outputs: np.ndarray) -> None:
+    """Score the window: upset_score = -decision, upset_flag while it is positive."""
+    score = -window_decision(window, spectra, codes, taus, sample_rate, high, dft_cos, dft_sin,
+                             features, rows, cols, mean, scale, components_t, c2, weights,
+                             gamma, intercept)
+    outputs[OUT_SCORE] = score
+    outputs[OUT_FLAG] = 1.0 if score > 0.0 else 0.0
+
+
+def _svm_step_arrays(t: float, h: float, arrays: Any) -> int:
+    """The SVM's step (compiled step): nothing before the next sample instant (the outputs
+    hold), the sample of a step that ends on it; the Python step's the first step, a step
+    off the grid or skipping a sample (its errors) and windows whose spectrum needs numpy."""
+    try:
+        clock, sizes = carray(arrays[0], COUNT + 1), carray(arrays[1], NEEDS_RFFT + 1)
+        end = (t + h) * clock[RATE]
+        if end < clock[DUE]:
+            return OK
+        k = round(end)
+        if (math.isnan(clock[LAST]) or sizes[NEEDS_RFFT] != 0.0 or abs(end - k) > _GRID_TOL
+                or k != clock[LAST] + 1.0):
+            return PYTHON
+        n_sig, n, d = int(sizes[N_SIGNALS]), int(sizes[WINDOW_LEN]), int(sizes[N_FEATURES])
+        codes_shape = (n_sig, int(sizes[N_CODES]))
+        dft_shape = (int(sizes[DFT_ROWS]), int(sizes[DFT_COLS]))
+        m = int(sizes[N_COMPONENTS])
+        inputs, outputs = carray(arrays[2], N_INPUTS), carray(arrays[3], N_OUTPUTS)
+        buffer = carray(arrays[4], (n_sig, 2 * n))
+        _sampled(clock, k)
+        if _take_sample(inputs, buffer, carray(arrays[5], n_sig).view(np.int64), clock):
+            start = int(clock[COUNT]) % n
+            _score(buffer[:, start:start + n], np.empty((n_sig, 0), dtype=np.complex128),
+                   carray(arrays[6], codes_shape).view(np.int64),
+                   carray(arrays[7], int(sizes[N_TAUS])).view(np.int64), sizes[SAMPLE_RATE],
+                   carray(arrays[8], int(sizes[N_HIGH])).view(np.int64),
+                   carray(arrays[11], dft_shape), carray(arrays[12], dft_shape),
+                   carray(arrays[13], codes_shape), carray(arrays[9], d).view(np.int64),
+                   carray(arrays[10], d).view(np.int64), carray(arrays[14], d),
+                   carray(arrays[15], d), carray(arrays[16], (d, m)), carray(arrays[17], m),
+                   carray(arrays[18], m), sizes[GAMMA], sizes[INTERCEPT], outputs)
+        if sizes[SHADOW_ON] != 0.0:
+            outputs[OUT_FLAG] = 0.0
+    except Exception:
+        return EXCEPTION
+    return OK
+
+
+_compiled_svm_step = compiled(_svm_step_arrays)
 
 
 @njit(cache=True)
