@@ -92,7 +92,7 @@ MARGIN, REFERENCE, LEAD, BANDWIDTH, SHADOW = range(5)  # the settings array
 DUE, RATE, LAST, COUNT = range(4)
 # The SVM's sizes and scalars, one float array for the compiled step (:func:`_svm_arrays`).
 (N_SIGNALS, WINDOW_LEN, N_CODES, N_TAUS, N_HIGH, DFT_ROWS, DFT_COLS, N_FEATURES,
- N_COMPONENTS, SAMPLE_RATE, GAMMA, INTERCEPT, SHADOW_ON, NEEDS_RFFT) = range(14)
+ N_COMPONENTS, SAMPLE_RATE, GAMMA, INTERCEPT, NEEDS_RFFT) = range(13)
 
 
 class Monitor(Ports):
@@ -188,7 +188,8 @@ class Monitor(Ports):
 
     def _svm_arrays(self, svm: SvmModel) -> list[np.ndarray]:
         """The SVM step's arrays in the order of :func:`_svm_step_arrays`: integer ones as
-        float64 views of their bytes, sizes and scalars in one float array."""
+        float64 views of their bytes, sizes and scalars in one float array, the settings
+        (shadow) last."""
         p = self._plan
         sizes = np.zeros(NEEDS_RFFT + 1)
         sizes[[N_SIGNALS, N_CODES]] = self._codes.shape
@@ -196,13 +197,13 @@ class Monitor(Ports):
         sizes[[DFT_ROWS, DFT_COLS]] = p.dft_cos.shape
         sizes[[N_FEATURES, N_COMPONENTS]] = svm.components_t.shape
         sizes[[SAMPLE_RATE, GAMMA, INTERCEPT]] = p.sample_rate, svm.gamma, svm.intercept
-        sizes[[SHADOW_ON, NEEDS_RFFT]] = bool(self.shadow), p.needs_rfft
+        sizes[NEEDS_RFFT] = p.needs_rfft
         as_float = [a.view(np.float64) for a in (self._sources, self._codes, p.taus,
                                                   self._high, self._rows, self._cols)]
         return [self._clock, sizes, self.inputs, self.outputs, self._buffer, *as_float,
                 *(np.ascontiguousarray(a, dtype=float) for a in (
                     p.dft_cos, p.dft_sin, self._features, svm.mean, svm.scale,
-                    svm.components_t, svm.c2, svm.weights))]
+                    svm.components_t, svm.c2, svm.weights)), self._settings]
 
     def _silence(self) -> None:
         """In shadow mode, clear the flag the step may have raised (the score stays)."""
@@ -283,14 +284,20 @@ def _step_arrays(t: float, h: float, arrays: Any) -> int:
     try:
         outputs, settings = carray(arrays[1], N_OUTPUTS), carray(arrays[2], SHADOW + 1)
         _threshold(carray(arrays[0], N_INPUTS), outputs, settings, carray(arrays[3], 2), h)
-        if settings[SHADOW] != 0.0:
-            outputs[OUT_FLAG] = 0.0
+        _silenced(outputs, settings)
     except Exception:
         return EXCEPTION
     return OK
 
 
 _compiled_step = compiled(_step_arrays)
+
+
+@njit(cache=True)
+def _silenced(outputs: np.ndarray, settings: np.ndarray) -> None:
+    """The compiled steps' :meth:`Monitor._silence`: in shadow mode, clear the flag."""
+    if settings[SHADOW] != 0.0:
+        outputs[OUT_FLAG] = 0.0
 
 
 @njit(cache=True)
@@ -356,8 +363,7 @@ def _svm_step_arrays(t: float, h: float, arrays: Any) -> int:
                    carray(arrays[10], d).view(np.int64), carray(arrays[14], d),
                    carray(arrays[15], d), carray(arrays[16], (d, m)), carray(arrays[17], m),
                    carray(arrays[18], m), sizes[GAMMA], sizes[INTERCEPT], outputs)
-        if sizes[SHADOW_ON] != 0.0:
-            outputs[OUT_FLAG] = 0.0
+        _silenced(outputs, carray(arrays[19], SHADOW + 1))
     except Exception:
         return EXCEPTION
     return OK
