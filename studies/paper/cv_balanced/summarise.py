@@ -8,16 +8,17 @@ and copies features.md and selection.png. Usage: python summarise.py MODEL_DIR O
 from __future__ import annotations
 
 import json
-import math
 import shutil
 import sys
 from pathlib import Path
+
+from kiteguard.analysis.prediction.surrogate import mcc
 
 
 def mcc_at_equal_classes(tp: int, fn: int, fp: int, tn: int) -> float:
     """The MCC of the same hit and false-alarm rates with as many upsets as nominal windows."""
     tpr, fpr = tp / (tp + fn), fp / (fp + tn)
-    return (tpr - fpr) / math.sqrt((tpr + fpr) * (2.0 - tpr - fpr))
+    return float(mcc(tpr, 1.0 - tpr, fpr, 1.0 - fpr))
 
 
 def main(model_dir: Path, out: Path) -> None:
